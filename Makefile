@@ -1,0 +1,42 @@
+# lwail: every target runs the set-up first when needed.
+PY      := .venv/bin/python
+VENV    := .venv/.installed
+SCALE   ?= paper
+SEEDS   ?= 0-4
+export MINARI_DATASETS_PATH ?= $(CURDIR)/.cache/minari
+
+.PHONY: setup demo test lint format bench clean
+
+setup: $(VENV)
+
+# torch is pinned first so that pip takes the local CPU build instead of a CUDA wheel.
+# imitation 1.0.1 pins gymnasium~=0.29 and stable-baselines3~=2.2.1 in its metadata, yet runs on
+# the versions installed here (tests/test_imitation_compat.py proves it): install it without
+# those stale pins, plus the two runtime needs it imports (tqdm, tensorboard come with us).
+$(VENV): pyproject.toml
+	python3 -m venv .venv
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q --no-deps imitation==1.0.1
+	touch $(VENV)
+
+demo: $(VENV)
+	.venv/bin/lwail demo
+
+test: $(VENV) lint
+	$(PY) -m pytest -q
+
+lint: $(VENV)
+	.venv/bin/ruff check .
+	.venv/bin/ruff format --check .
+
+format: $(VENV)
+	.venv/bin/ruff format .
+	.venv/bin/ruff check --fix .
+
+bench: $(VENV)
+	$(PY) bench/throughput.py
+
+clean:
+	rm -rf .venv .cache

@@ -1,0 +1,3 @@
+"""Baselines, one adapter module each, registered into `lwail.methods` on import."""
+
+from baselines import td3  # noqa: F401

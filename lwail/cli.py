@@ -1,0 +1,180 @@
+"""The `lwail` command: envs, data, icvf, expert, train, methods, demo.
+
+Bad input of any kind ends in one line `error: ...` on stderr and exit status 2, before
+anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from lwail.errors import UserError
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {value}")
+    return value
+
+
+def trajectories(text: str) -> int | None:
+    return None if text == "all" else positive_int(text)
+
+
+def cmd_envs(args: argparse.Namespace) -> int:
+    from lwail.tasks import TASKS
+
+    print(f"{'task':<22}{'env id':<22}{'obs':>5}{'act':>5}{'steps':>7}{'ref min':>13}{'ref max':>11}")
+    for task in TASKS.values():
+        print(
+            f"{task.name:<22}{task.env_id:<22}{task.obs_dim:>5}{task.act_dim:>5}"
+            f"{task.max_episode_steps:>7}{task.ref_min_score:>13.2f}{task.ref_max_score:>11.2f}"
+        )
+    return 0
+
+
+def cmd_methods(args: argparse.Namespace) -> int:
+    from lwail.methods import all_methods
+
+    for method in all_methods().values():
+        print(f"{method.name:<16}{method.description}")
+    return 0
+
+
+def train_fields(args: argparse.Namespace) -> dict[str, object]:
+    """The config fields the train options set (only those given)."""
+    fields: dict[str, object] = {"task": args.task, "seed": args.seed, "device": args.device}
+    if args.steps is not None:
+        fields["total_steps"] = args.steps
+    if args.encoder is not None:
+        fields["encoder"] = args.encoder
+    if args.expert_dataset is not None:
+        fields["expert_dataset"] = args.expert_dataset
+    if args.trajectories != 1:
+        fields["num_trajectories"] = args.trajectories
+    if args.subsample is not None:
+        fields["subsample"] = args.subsample
+    return fields
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from lwail.methods import get_method, run_method
+    from lwail.tasks import get_task
+
+    method = get_method(args.method)
+    get_task(args.task)
+    if args.device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise UserError("--device cuda asked, but torch sees no CUDA device here; use cpu")
+    fields = train_fields(args)
+    known = {f.name for f in dataclasses.fields(method.config_class)}
+    if "encoder" in fields and "encoder" not in known:
+        raise UserError(f"method {method.name} takes no --encoder")
+    config = method.config(args.scale, **fields)
+    out = run_method(method, config, Path(args.out) if args.out else None, force=args.force)
+    print(f"run complete: {out}")
+    return 0
+
+
+def cmd_icvf_train(args: argparse.Namespace) -> int:
+    from lwail.config import SCALES, LWAILConfig, scaled
+    from lwail.encoders import icvf_encoder_path, train_task_encoder
+    from lwail.tasks import get_task
+
+    task = get_task(args.task)
+    config = scaled(LWAILConfig(), args.scale)
+    steps = args.steps or config.icvf_steps
+    size = args.dataset_size or SCALES[args.scale].get(
+        "random_dataset_size", config.random_dataset_size
+    )
+    out = Path(args.out) if args.out else icvf_encoder_path(task, steps, size, config.icvf)
+    if out.exists() and not args.force:
+        raise UserError(f"{out} exists; pass --force to retrain or --out elsewhere")
+    train_task_encoder(task, steps, size, config.icvf, out, args.device, args.seed)
+    print(f"encoder saved: {out}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    print("lwail demo: the end-to-end demo lands with issue 10; for now try")
+    print("  lwail envs")
+    print("  lwail train lwail --task hopper --scale smoke")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="lwail", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    commands.add_parser("envs", help="list the tasks").set_defaults(func=cmd_envs)
+    commands.add_parser("methods", help="list the methods").set_defaults(func=cmd_methods)
+    commands.add_parser("demo", help="the end-to-end demo").set_defaults(func=cmd_demo)
+
+    train = commands.add_parser("train", help="train one method on one task and seed")
+    train.add_argument("method")
+    train.add_argument("--task", default="hopper")
+    train.add_argument("--seed", type=seed, default=0)
+    train.add_argument("--scale", default="paper", help="paper | quick | smoke")
+    train.add_argument("--steps", type=positive_int, help="env steps, overriding the scale's")
+    train.add_argument("--out", help="the run folder (default results/SCALE/METHOD/TASK/seedN)")
+    train.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    train.add_argument("--encoder", help="auto | none | PATH to a saved phi (LWAIL variants)")
+    train.add_argument("--expert-dataset", help="Minari dataset id of the expert data")
+    train.add_argument("--trajectories", type=trajectories, default=1, help="N or all")
+    train.add_argument("--subsample", type=positive_int, help="keep 1 expert pair in N")
+    train.add_argument("--force", action="store_true", help="overwrite a complete run")
+    train.set_defaults(func=cmd_train)
+
+    icvf = commands.add_parser("icvf", help="ICVF encoders").add_subparsers(
+        dest="icvf_command", required=True
+    )
+    icvf_train = icvf.add_parser("train", help="train phi on the task's random dataset")
+    icvf_train.add_argument("task")
+    icvf_train.add_argument("--scale", default="paper")
+    icvf_train.add_argument("--steps", type=positive_int)
+    icvf_train.add_argument("--dataset-size", type=positive_int)
+    icvf_train.add_argument("--seed", type=seed, default=0)
+    icvf_train.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    icvf_train.add_argument("--out", help="where to save phi (default: the cache `auto` reads)")
+    icvf_train.add_argument("--force", action="store_true")
+    icvf_train.set_defaults(func=cmd_icvf_train)
+
+    from lwail.data.cli import register as register_data
+
+    register_data(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,155 @@
+"""Typed run configs with the paper's defaults, and the scales that shrink their budgets.
+
+A scale changes budgets (steps, evaluation episodes, pretraining lengths), never the algorithm:
+`paper` is the config's defaults, `quick` what a 2-core machine finishes in about an hour.
+`smoke` is for tests: it also shortens the warm-up and the critic schedule so that every phase
+of the loop runs within seconds. It exercises code paths and learns nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from lwail.critic import InputForm
+from lwail.errors import UserError, choose
+from lwail.icvf import ICVFConfig
+from lwail.td3 import TD3Config
+
+Scale = Literal["paper", "quick", "smoke"]
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What every method's run has: the task, the seed, the budget, the evaluation protocol."""
+
+    task: str = "hopper"
+    seed: int = 0
+    scale: str = "paper"
+    total_steps: int = 1_000_000
+    """Env steps of the agent (SPEC.md: 1M)."""
+    eval_every: int = 10_000
+    eval_episodes: int = 10
+    """Deterministic episodes per evaluation, on a separate env seeded seed + 100."""
+    device: str = "cpu"
+    expert_dataset: str | None = None
+    """Minari dataset id of the expert data; None: the project's local one, else Minari's."""
+    num_trajectories: int | None = 1
+    """Expert trajectories used (1: the highest-return of the first 10; None: all)."""
+    subsample: int = 1
+    """Keep one expert pair in every `subsample` (Table 6 uses 10)."""
+
+
+@dataclass(frozen=True)
+class CriticConfig:
+    """The Wasserstein critic f and its schedule (Table 3, SPEC.md step 2)."""
+
+    hidden: tuple[int, ...] = (64, 64)
+    lr: float = 1e-3
+    gp_coef: float = 10.0
+    update_every: int = 4000
+    """Env steps between critic updates; each uses exactly the pairs gathered since the last."""
+    update_steps: int = 40
+    """Full-batch Adam steps per update (the release: 30)."""
+    pretrain_steps: int = 2500
+    """Full-batch steps on the first (random-action) transitions before RL starts."""
+    input_form: InputForm = "concat"
+    """'concat': (phi(s), phi(s')), the paper; 'difference': (phi(s), phi(s') - phi(s)), the
+    release's main runs."""
+
+
+@dataclass(frozen=True)
+class OffPolicyConfig(RunConfig):
+    """A TD3 learner's run: TD3 settings and its warm-up phases."""
+
+    td3: TD3Config = field(default_factory=TD3Config)
+    start_steps: int = 10_000
+    """Uniform random actions for the first steps."""
+    learning_starts: int = 4000
+    """TD3 updates (one per env step) begin once this many transitions are in; for LWAIL the
+    critic pretrains on exactly these random-action transitions."""
+    relabel: Literal["lazy", "eager"] = "lazy"
+    """How learned rewards follow the reward model: 'lazy' scores each sampled batch with the
+    current model; 'eager' relabels the whole buffer after every update. Same numbers."""
+
+
+@dataclass(frozen=True)
+class LWAILConfig(OffPolicyConfig):
+    """LWAIL (Algorithm 1): ICVF embedding, Wasserstein critic, sigmoid pseudo-reward, TD3."""
+
+    critic: CriticConfig = field(default_factory=CriticConfig)
+    encoder: str = "auto"
+    """'auto': the bundled or cached ICVF phi of the task, trained on its random data if
+    missing; 'none': raw states; or a path to a saved phi (ours or the authors')."""
+    icvf: ICVFConfig = field(default_factory=ICVFConfig)
+    icvf_steps: int = 300_000
+    """ICVF gradient steps when 'auto' has to train one (the authors: 200k-600k)."""
+    random_dataset_size: int = 1_000_000
+    """Transitions of the task-agnostic random dataset ICVF trains on (D4RL random-v2)."""
+
+
+SCALES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "quick": {"total_steps": 200_000, "icvf_steps": 20_000},
+    "smoke": {
+        "total_steps": 1500,
+        "eval_every": 500,
+        "eval_episodes": 2,
+        "start_steps": 500,
+        "learning_starts": 500,
+        "critic.update_every": 500,
+        "critic.pretrain_steps": 20,
+        "icvf_steps": 100,
+        "random_dataset_size": 3000,
+    },
+}
+
+
+def with_overrides(config: Any, overrides: dict[str, Any]) -> Any:
+    """`dataclasses.replace` with dotted keys into nested configs; unknown keys are skipped only
+    if the config has no such field at all (scales list fields of several methods)."""
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    names = {f.name for f in dataclasses.fields(config)}
+    for key, value in overrides.items():
+        head, _, rest = key.partition(".")
+        if head not in names:
+            continue
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            top[head] = value
+    for head, sub in nested.items():
+        top[head] = with_overrides(getattr(config, head), sub)
+    return dataclasses.replace(config, **top)
+
+
+def scaled(config: Any, scale: str) -> Any:
+    """The config with the scale's budgets applied and `scale` recorded."""
+    choose("scale", scale, tuple(SCALES))
+    return with_overrides(config, {**SCALES[scale], "scale": scale})
+
+
+def validate(config: RunConfig) -> None:
+    """Refuse budgets and options that cannot run, with the reason."""
+    positive = ["total_steps", "eval_every", "eval_episodes", "subsample"]
+    if isinstance(config, OffPolicyConfig):
+        positive += ["learning_starts"]
+    for name in positive:
+        value = getattr(config, name)
+        if not isinstance(value, int) or value <= 0:
+            raise UserError(f"{name} must be a positive integer, got {value!r}")
+    if config.num_trajectories is not None and config.num_trajectories <= 0:
+        raise UserError(f"num_trajectories must be positive or all, got {config.num_trajectories}")
+    if config.seed < 0:
+        raise UserError(f"seed must be >= 0, got {config.seed}")
+    choose("device", config.device.split(":")[0], ("cpu", "cuda"))
+    if isinstance(config, OffPolicyConfig) and config.start_steps < 0:
+        raise UserError(f"start_steps must be >= 0, got {config.start_steps}")
+    if isinstance(config, LWAILConfig) and config.critic.update_every <= 0:
+        raise UserError("critic.update_every must be a positive integer")
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    return dataclasses.asdict(config)

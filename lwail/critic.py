@@ -1,0 +1,90 @@
+"""The Wasserstein critic f of LWAIL: its loss, gradient penalty and the pseudo-reward.
+
+f is the Kantorovich-Rubinstein dual potential over embedded state pairs (phi(s), phi(s')).
+Training pushes f low on expert pairs and high on the agent's, so the reward is sigmoid(-f).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import torch
+from torch import Tensor, nn
+
+from lwail.nets import mlp
+
+InputForm = Literal["concat", "difference"]
+
+
+class Critic(nn.Module):
+    """f(x), x built from (phi(s), phi(s')) by `pair_input`; MLP [64, 64] ReLU, scalar out.
+
+    `input_form="concat"` is the paper's concat(phi(s), phi(s')); `"difference"` is the release's
+    main-run form concat(phi(s), phi(s') - phi(s)).
+    """
+
+    def __init__(
+        self, embed_dim: int, hidden: tuple[int, ...] = (64, 64), input_form: InputForm = "concat"
+    ) -> None:
+        super().__init__()
+        if input_form not in ("concat", "difference"):
+            raise ValueError(f"input_form must be 'concat' or 'difference', not {input_form!r}")
+        self.input_form = input_form
+        self.net = mlp(2 * embed_dim, hidden, 1)
+
+    def pair_input(self, phi_s: Tensor, phi_next: Tensor) -> Tensor:
+        """(B, d), (B, d) -> (B, 2d)."""
+        second = phi_next - phi_s if self.input_form == "difference" else phi_next
+        return torch.cat([phi_s, second], dim=-1)
+
+    def forward(self, x: Tensor) -> Tensor:
+        """(B, 2d) -> (B,)."""
+        return self.net(x).squeeze(-1)
+
+
+def gradient_penalty(
+    critic: nn.Module,
+    x_expert: Tensor,
+    x_agent: Tensor,
+    coef: float,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """coef * mean((||grad_x f(x_hat)||_2 - 1)^2), x_hat = u x_E + (1 - u) x_pi, u ~ U(0, 1).
+
+    One u per sample (WGAN-GP). `x_expert` and `x_agent` are (B, D) critic inputs.
+    """
+    u = torch.rand(x_expert.shape[0], 1, generator=generator, device=x_expert.device)
+    x_hat = (u * x_expert + (1.0 - u) * x_agent).detach().requires_grad_(True)
+    (grad,) = torch.autograd.grad(critic(x_hat).sum(), x_hat, create_graph=True)
+    return coef * ((grad.norm(2, dim=-1) - 1.0) ** 2).mean()
+
+
+def critic_loss(
+    critic: Critic,
+    x_expert: Tensor,
+    x_agent: Tensor,
+    gp_coef: float,
+    generator: torch.Generator | None = None,
+) -> tuple[Tensor, dict[str, float]]:
+    """mean(tanh f(expert)) - mean(tanh f(agent)) + GP: minimizing it lowers f on the expert."""
+    f_expert = critic(x_expert)
+    f_agent = critic(x_agent)
+    wasserstein = torch.tanh(f_expert).mean() - torch.tanh(f_agent).mean()
+    penalty = gradient_penalty(critic, x_expert, x_agent, gp_coef, generator)
+    loss = wasserstein + penalty
+    info = {
+        "critic/loss": loss.item(),
+        "critic/wasserstein": wasserstein.item(),
+        "critic/gradient_penalty": penalty.item(),
+        "critic/f_expert": f_expert.mean().item(),
+        "critic/f_agent": f_agent.mean().item(),
+    }
+    return loss, info
+
+
+def pseudo_reward(critic: Critic, phi_s: Tensor, phi_next: Tensor) -> Tensor:
+    """r = sigmoid(-f(phi(s), phi(s'))), in (0, 1): high where the pair looks like the expert's.
+
+    The one definition used at collection, relabelling and evaluation. (B, d), (B, d) -> (B,).
+    """
+    return torch.sigmoid(-critic(critic.pair_input(phi_s, phi_next)))

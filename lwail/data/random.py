@@ -1,0 +1,86 @@
+"""D4RL's `*-random-v2` recipe: uniform random actions, the task-agnostic data ICVF learns from."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from lwail.data.store import (
+    Episode,
+    dataset_metadata,
+    local_dataset_ids,
+    make_episode,
+    save_dataset,
+)
+from lwail.tasks import Task
+
+D4RL_SIZE = 1_000_000
+
+
+def random_dataset_id(task: Task, size: int = D4RL_SIZE, seed: int = 0) -> str:
+    """`lwail/<task>/random-v0` for D4RL's recipe (1M steps, seed 0), else one id per variant."""
+    if (size, seed) == (D4RL_SIZE, 0):
+        return f"lwail/{task.name}/random-v0"
+    return f"lwail/{task.name}/random-n{size}-s{seed}-v0"
+
+
+def collect_random(task: Task, size: int, seed: int, progress: bool = False) -> list[Episode]:
+    """`size` transitions of uniform random actions, in episodes that end on termination or
+    at the task's time limit; the last episode is cut (truncated) at `size` steps."""
+    env = task.make_env()
+    low, high = env.action_space.low, env.action_space.high
+    actions = np.random.default_rng(seed).uniform(low, high, size=(size, len(low)))
+    actions = actions.astype(env.action_space.dtype)
+    episodes: list[Episode] = []
+    obs, _ = env.reset(seed=seed)
+    observations, rewards, terminated = [obs], [], False
+    start = 0
+    with tqdm(total=size, desc=f"random {task.name}", unit="step", disable=not progress) as bar:
+        for t in range(size):
+            obs, reward, terminated, truncated, _ = env.step(actions[t])
+            observations.append(obs)
+            rewards.append(reward)
+            if terminated or truncated or t == size - 1:
+                steps = t + 1 - start
+                terms = np.zeros(steps, dtype=bool)
+                terms[-1] = terminated
+                episodes.append(make_episode(observations, actions[start : t + 1], rewards,
+                                             terms, ~terms & (np.arange(steps) == steps - 1)))
+                bar.update(steps)
+                start = t + 1
+                if t < size - 1:
+                    obs, _ = env.reset()  # the env's own seeded generator continues
+                    observations, rewards = [obs], []
+    env.close()
+    return episodes
+
+
+def random_dataset(task: Task, size: int = D4RL_SIZE, seed: int = 0, progress: bool = False) -> str:
+    """The id of a random dataset for `task` with `size` steps from `seed`, made if missing."""
+    dataset_id = random_dataset_id(task, size, seed)
+    if dataset_id in local_dataset_ids():
+        made = dataset_metadata(dataset_id).get("lwail", {})
+        if made.get("kind") == "random" and (made.get("size"), made.get("seed")) == (size, seed):
+            return dataset_id
+    episodes = collect_random(task, size, seed, progress)
+    returns = [ep.episode_return for ep in episodes]
+    metadata = {
+        "kind": "random",
+        "policy": "uniform random actions",
+        "size": size,
+        "seed": seed,
+        "episodes": len(episodes),
+        "mean_return": float(np.mean(returns)),
+        "normalized_score": task.normalized_score(float(np.mean(returns))),
+        "how": "D4RL random-v2 recipe: uniform actions, episodes end on termination or time limit",
+    }
+    save_dataset(
+        dataset_id,
+        episodes,
+        task,
+        metadata,
+        algorithm_name="uniform-random",
+        description=f"{size} uniform-random-action steps of {task.env_id} (D4RL random-v2 recipe)",
+        overwrite=True,  # only reached when the id holds no matching random data
+    )
+    return dataset_id

@@ -1,0 +1,287 @@
+"""Episodes to and from Minari datasets on disk, validated against the task they are used with.
+
+A dataset is Minari's own folder `<root>/<namespace>/<name>-vN/data/{main_data.hdf5,
+metadata.json}`, so `minari show/list` and `minari.load_dataset` read what we write. Our own
+facts about a dataset (how it was made, policy, seed, returns) sit in metadata.json under the
+key "lwail", beside Minari's fields (`algorithm_name`, `description`, `ref_min_score`, ...).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import warnings
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import minari
+import numpy as np
+from minari.data_collector import EpisodeBuffer
+from minari.dataset.minari_dataset import parse_dataset_id
+from minari.namespace import create_namespace, list_local_namespaces
+
+from lwail import __version__
+from lwail.errors import UserError
+from lwail.paths import cache_dir
+from lwail.tasks import Task
+
+METADATA_KEY = "lwail"
+LOCAL_NAMESPACE = "lwail"
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One trajectory of T steps, dtypes as the env gives them and as Minari stores them."""
+
+    observations: np.ndarray
+    """(T + 1, obs_dim) float64: the reset state, then the state after each step."""
+    actions: np.ndarray
+    """(T, act_dim) float32."""
+    rewards: np.ndarray
+    """(T,) float64."""
+    terminations: np.ndarray
+    """(T,) bool: the env reached a terminal state (no bootstrapping past it)."""
+    truncations: np.ndarray
+    """(T,) bool: the episode was cut (time limit, end of the data) in a non-terminal state."""
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    @property
+    def episode_return(self) -> float:
+        return float(np.sum(self.rewards))
+
+
+def make_episode(observations: Any, actions: Any, rewards: Any, terminations: Any,
+                 truncations: Any) -> Episode:
+    """An Episode with the canonical dtypes (shapes are checked by `validate`)."""
+    return Episode(
+        observations=np.asarray(observations, dtype=np.float64),
+        actions=np.asarray(actions, dtype=np.float32),
+        rewards=np.asarray(rewards, dtype=np.float64),
+        terminations=np.asarray(terminations, dtype=bool),
+        truncations=np.asarray(truncations, dtype=bool),
+    )
+
+
+def validate(episodes: Sequence[Episode], task: Task, source: str) -> None:
+    """Raise a one-line UserError naming `source` if the episodes cannot serve `task`."""
+    if not episodes:
+        raise UserError(f"{source}: no episodes")
+    for i, ep in enumerate(episodes):
+        where = f"{source}: episode {i}"
+        steps = len(ep.actions)
+        if steps == 0:
+            raise UserError(f"{where} is an empty trajectory (0 steps)")
+        if ep.observations.ndim != 2 or ep.observations.shape[1] != task.obs_dim:
+            raise UserError(
+                f"{where}: observations have shape {ep.observations.shape}, "
+                f"task {task.name} has {task.obs_dim}-dim observations"
+            )
+        if ep.actions.ndim != 2 or ep.actions.shape[1] != task.act_dim:
+            raise UserError(
+                f"{where}: actions have shape {ep.actions.shape}, "
+                f"task {task.name} has {task.act_dim}-dim actions"
+            )
+        if len(ep.observations) != steps + 1:
+            raise UserError(f"{where}: {len(ep.observations)} observations for {steps} actions")
+        for name in ("rewards", "terminations", "truncations"):
+            if getattr(ep, name).shape != (steps,):
+                raise UserError(f"{where}: {name} have shape {getattr(ep, name).shape}, "
+                                f"expected ({steps},)")
+        for name in ("observations", "actions", "rewards"):
+            bad = ~np.isfinite(getattr(ep, name))
+            if bad.any():
+                raise UserError(f"{where}: {int(bad.sum())} NaN/inf values in {name}")
+
+
+def datasets_root() -> Path:
+    """`$MINARI_DATASETS_PATH`, else `<cache>/minari`; exported so Minari's tools agree."""
+    root = os.environ.get("MINARI_DATASETS_PATH")
+    if not root:
+        root = str(cache_dir() / "minari")
+        os.environ["MINARI_DATASETS_PATH"] = root
+    return Path(root)
+
+
+def _check_id(dataset_id: str) -> None:
+    try:
+        parse_dataset_id(dataset_id)
+    except ValueError:
+        raise UserError(
+            f"malformed dataset id {dataset_id!r}; use namespace/name-vN, e.g. lwail/hopper/expert-v0"
+        ) from None
+
+
+@contextlib.contextmanager
+def _minari_root(root: Path) -> Iterator[None]:
+    """Point Minari at another root for the block (it reads the variable on every call)."""
+    previous = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(root)
+    try:
+        yield
+    finally:
+        if previous is None:
+            del os.environ["MINARI_DATASETS_PATH"]
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = previous
+
+
+def save_dataset(
+    dataset_id: str,
+    episodes: Sequence[Episode],
+    task: Task,
+    metadata: dict[str, Any],
+    *,
+    algorithm_name: str,
+    description: str,
+    overwrite: bool = False,
+) -> Path:
+    """Write `episodes` as the Minari dataset `dataset_id`; returns its folder.
+
+    The dataset is built under a hidden staging folder of the root (Minari skips hidden
+    folders) and renamed into place only when complete, so an interrupted or failed write leaves
+    nothing that loads. `metadata` (JSON-able) is stored under metadata.json's "lwail" key, with
+    the task name and lwail's version added; the task's D4RL reference scores go into Minari's
+    `ref_min_score`/`ref_max_score`.
+    """
+    _check_id(dataset_id)
+    validate(episodes, task, f"dataset {dataset_id}")
+    root = datasets_root()
+    final = root / dataset_id
+    if final.exists() and not overwrite:
+        raise UserError(f"dataset {dataset_id} already exists at {final}; choose another id "
+                        "or overwrite it (--overwrite)")
+
+    env = task.make_env()
+    spec = env.unwrapped.spec  # the registered env and its kwargs, without our wrappers
+    buffers = [
+        EpisodeBuffer(
+            id=i,
+            observations=ep.observations,
+            actions=ep.actions,
+            rewards=ep.rewards,
+            terminations=ep.terminations,
+            truncations=ep.truncations,
+        )
+        for i, ep in enumerate(episodes)
+    ]
+    root.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=root))
+    try:
+        with _minari_root(staging), warnings.catch_warnings():
+            # Minari warns about every optional field we leave out (code_permalink, email, ...).
+            warnings.simplefilter("ignore", UserWarning)
+            dataset = minari.create_dataset_from_buffers(
+                dataset_id,
+                buffers,
+                env=spec,
+                observation_space=env.observation_space,
+                action_space=env.action_space,
+                algorithm_name=algorithm_name,
+                author="lwail",
+                description=description,
+                ref_min_score=task.ref_min_score,
+                ref_max_score=task.ref_max_score,
+            )
+            lwail_meta = {"task": task.name, "lwail_version": __version__, **metadata}
+            dataset.storage.update_metadata({METADATA_KEY: lwail_meta})
+        _ensure_namespace(dataset_id)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        if final.exists():
+            os.rename(final, staging / "replaced")
+        os.rename(staging / dataset_id, final)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        env.close()
+    return final
+
+
+def _ensure_namespace(dataset_id: str) -> None:
+    """Register the dataset's namespace in the real root, as Minari does on creation."""
+    namespace = parse_dataset_id(dataset_id)[0]
+    if namespace is not None and namespace not in list_local_namespaces():
+        create_namespace(namespace)
+
+
+def local_dataset_ids() -> list[str]:
+    """Ids of the datasets under `datasets_root()`, sorted."""
+    datasets_root()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a misconfigured folder is skipped, not an error here
+        return sorted(minari.list_local_datasets())
+
+
+def dataset_metadata(dataset_id: str) -> dict[str, Any]:
+    """Minari's metadata of a local dataset (our facts under the "lwail" key)."""
+    datasets_root()
+    return dict(minari.load_dataset(dataset_id).storage.metadata)
+
+
+def _open(dataset_id: str, task: Task) -> minari.MinariDataset:
+    datasets_root()
+    try:
+        return minari.load_dataset(dataset_id)
+    except FileNotFoundError:
+        pass
+    except Exception as e:  # a broken folder: h5py, json and Minari raise many kinds
+        raise UserError(f"dataset {dataset_id} cannot be read: {e}") from None
+    if not dataset_id.startswith(f"{LOCAL_NAMESPACE}/"):
+        try:
+            minari.download_dataset(dataset_id)
+            return minari.load_dataset(dataset_id)
+        except Exception as e:  # offline, no huggingface_hub, unknown remote id, ...
+            raise UserError(
+                f"dataset {dataset_id} is not local and could not be downloaded ({e}); "
+                f"author one locally instead: lwail data expert {task.name} --policy PATH"
+            ) from None
+    local = ", ".join(local_dataset_ids()) or "none"
+    raise UserError(f"unknown dataset {dataset_id}; local datasets: {local} "
+                    f"(make one with `lwail data random {task.name}` or "
+                    f"`lwail data expert {task.name} --policy PATH`)")
+
+
+def _flat(observations: Any, dataset_id: str) -> np.ndarray:
+    # Minari's D4RL/pointmaze datasets keep PointMaze's dict observation; its "observation"
+    # entry is the (x, y, vx, vy) state that our maze2d tasks observe.
+    if isinstance(observations, dict):
+        if "observation" not in observations:
+            raise UserError(f"dataset {dataset_id}: dict observations without an 'observation' "
+                            f"entry (keys: {', '.join(observations)})")
+        observations = observations["observation"]
+    return np.asarray(observations)
+
+
+def load_episodes(dataset_id: str, task: Task) -> list[Episode]:
+    """All episodes of `dataset_id`, validated against `task` (sizes, finite values, lengths).
+
+    A missing dataset is downloaded when its id is a Minari remote one (`mujoco/...`,
+    `D4RL/...`); failing that, or for a missing local id, a UserError says how to make one.
+    """
+    dataset = _open(dataset_id, task)
+    storage = dataset.storage
+    episodes = []
+    try:
+        for raw in storage.get_episodes(dataset.episode_indices):
+            episodes.append(
+                make_episode(
+                    _flat(raw["observations"], dataset_id),
+                    raw["actions"],
+                    raw["rewards"],
+                    raw["terminations"],
+                    raw["truncations"],
+                )
+            )
+    except UserError:
+        raise
+    except KeyError as e:
+        raise UserError(f"dataset {dataset_id}: missing key in episode {len(episodes)} ({e})")
+    except Exception as e:
+        raise UserError(f"dataset {dataset_id}: episode {len(episodes)} cannot be read: {e}")
+    validate(episodes, task, f"dataset {dataset_id}")
+    return episodes
+

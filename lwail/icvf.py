@@ -1,0 +1,318 @@
+"""ICVF: intention-conditioned value functions, pretrained on task-agnostic random data.
+
+V(s, s+, z) = sum(A(T(psi(z)) * phi(s)) * B(T(psi(z)) * psi(s+))), the low-rank multilinear form
+of the reference release, in an ensemble of 2, trained with IQL's expectile loss (appendix
+Eq. 12). Downstream LWAIL keeps only phi of the first member, frozen.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from tqdm import tqdm
+
+from lwail.errors import UserError
+from lwail.io import write_with
+from lwail.nets import mlp
+
+ENCODER_KIND = "lwail-icvf-phi"
+
+
+@dataclass(frozen=True)
+class ICVFConfig:
+    """ICVF pretraining, as the official ICVF and the authors' release set it (SPEC.md)."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    """phi, psi and T widths (Table 3: [256, 256])."""
+    ensemble: int = 2
+    gamma: float = 0.99
+    expectile: float = 0.9
+    """alpha of Eq. 12: weight of positive-advantage errors."""
+    tau: float = 0.005
+    """Soft target update rate, every step."""
+    lr: float = 3e-4
+    batch_size: int = 256
+    p_current_goal: float = 0.2
+    p_trajectory_goal: float = 0.5
+    p_random_goal: float = 0.3
+    p_same_goal: float = 0.5
+    """Probability that the outcome s+ is set to the intent z."""
+
+
+class Phi(nn.Module):
+    """The state encoder phi: Linear-GELU-Linear-GELU (the authors' PyTorch port), (B, obs) -> (B, d).
+
+    Its state dict has keys `net.0.*`, `net.2.*`, the released encoders' format.
+    """
+
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...] = (256, 256)) -> None:
+        super().__init__()
+        self.obs_dim = obs_dim
+        self.dim = hidden[-1]
+        self.net = mlp(obs_dim, hidden, None, nn.GELU, activate_final=True)
+
+    def forward(self, obs: Tensor) -> Tensor:
+        return self.net(obs)
+
+
+class MultilinearVF(nn.Module):
+    """One ensemble member: V(s, s+, z) with its own phi, psi, T, A and B."""
+
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...]) -> None:
+        super().__init__()
+        d = hidden[-1]
+        self.phi = Phi(obs_dim, hidden)
+        self.psi = Phi(obs_dim, hidden)
+        self.T = mlp(d, hidden, None, nn.GELU, activate_final=True)
+        self.A = nn.Linear(d, d)
+        self.B = nn.Linear(d, d)
+
+    def combine(self, phi_s: Tensor, psi_plus: Tensor, t_z: Tensor) -> Tensor:
+        """V from precomputed parts: (B, d) x3 -> (B,)."""
+        return (self.A(t_z * phi_s) * self.B(t_z * psi_plus)).sum(-1)
+
+    def forward(self, s: Tensor, s_plus: Tensor, z: Tensor) -> Tensor:
+        return self.combine(self.phi(s), self.psi(s_plus), self.T(self.psi(z)))
+
+
+@dataclass(frozen=True)
+class ICVFBatch:
+    """(B, obs) states and (B,) float indicators 1[s == s+], 1[s == z] (by dataset index)."""
+
+    obs: Tensor
+    next_obs: Tensor
+    outcome: Tensor
+    intent: Tensor
+    outcome_reached: Tensor
+    intent_reached: Tensor
+
+
+def expectile_loss(advantage: Tensor, diff: Tensor, expectile: float) -> Tensor:
+    """mean(|alpha - 1[adv < 0]| * diff^2): IQL's asymmetric weighting (Eq. 12)."""
+    weight = torch.where(advantage >= 0, expectile, 1.0 - expectile)
+    return (weight * diff.pow(2)).mean()
+
+
+def icvf_loss(
+    members: nn.ModuleList, targets: nn.ModuleList, batch: ICVFBatch, gamma: float, expectile: float
+) -> tuple[Tensor, dict[str, float]]:
+    """Sum over members of the expectile loss on the TD error of V_i(s, s+, z) (SPEC.md step 1).
+
+    r = 1[s == s+] - 1, m = 1 - 1[s == s+]; q_i = r + gamma m Vbar_i(s', s+, z);
+    adv = r_z + gamma m_z min_i Vbar_i(s', z, z) - mean_i Vbar_i(s, z, z).
+    """
+    reward = batch.outcome_reached - 1.0
+    mask = 1.0 - batch.outcome_reached
+    reward_z = batch.intent_reached - 1.0
+    mask_z = 1.0 - batch.intent_reached
+    n = batch.obs.shape[0]
+    states = torch.cat([batch.obs, batch.next_obs])
+    goals = torch.cat([batch.outcome, batch.intent])
+    with torch.no_grad():
+        next_q, next_vz, vz = [], [], []
+        for target in targets:
+            # one pass per network over stacked inputs: larger matmuls, fewer calls
+            phi_s, phi_next = target.phi(states).split(n)
+            psi_plus, psi_z = target.psi(goals).split(n)
+            t_z = target.T(psi_z)
+            next_q.append(target.combine(phi_next, psi_plus, t_z))
+            next_vz.append(target.combine(phi_next, psi_z, t_z))
+            vz.append(target.combine(phi_s, psi_z, t_z))
+        advantage = (
+            reward_z
+            + gamma * mask_z * torch.stack(next_vz).min(0).values
+            - torch.stack(vz).mean(0)
+        )
+    loss = torch.zeros((), device=batch.obs.device)
+    values = []
+    for member, next_value in zip(members, next_q, strict=True):
+        psi_plus, psi_z = member.psi(goals).split(n)
+        value = member.combine(member.phi(batch.obs), psi_plus, member.T(psi_z))
+        loss = loss + expectile_loss(advantage, reward + gamma * mask * next_value - value, expectile)
+        values.append(value)
+    info = {
+        "icvf/loss": loss.item(),
+        "icvf/value": torch.stack(values).mean().item(),
+        "icvf/advantage": advantage.mean().item(),
+    }
+    return loss, info
+
+
+class GoalSampler:
+    """Samples (s, s', s+, z) batches from flat transitions, official-ICVF style.
+
+    Goals for both s+ and z come from s's own trajectory: with p 0.2 s itself, p 0.5 a state
+    uniform in (s, end of trajectory], p 0.3 any dataset state; then s+ := z with p 0.5.
+    """
+
+    def __init__(
+        self,
+        observations: np.ndarray,
+        next_observations: np.ndarray,
+        trajectory_ends: np.ndarray,
+        config: ICVFConfig,
+        rng: np.random.Generator,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        """`trajectory_ends[i]` is True where transition i is its trajectory's last."""
+        if len(observations) == 0:
+            raise UserError("ICVF needs a non-empty dataset")
+        ends = np.flatnonzero(trajectory_ends)
+        if len(ends) == 0 or ends[-1] != len(observations) - 1:
+            ends = np.append(ends, len(observations) - 1)
+        # index of the final state of each transition's trajectory
+        self.final_index = ends[np.searchsorted(ends, np.arange(len(observations)))]
+        self.obs = torch.as_tensor(observations, dtype=torch.float32, device=device)
+        self.next_obs = torch.as_tensor(next_observations, dtype=torch.float32, device=device)
+        self.config = config
+        self.rng = rng
+        self.device = device
+
+    def _goals(self, index: np.ndarray) -> np.ndarray:
+        c, n = self.config, len(self.final_index)
+        final = self.final_index[index]
+        distance = self.rng.random(len(index))
+        along_trajectory = np.round(
+            np.minimum(index + 1, final) * distance + final * (1 - distance)
+        ).astype(np.int64)
+        goal = self.rng.integers(0, n, len(index))
+        p_traj = c.p_trajectory_goal / (1.0 - c.p_current_goal)
+        goal = np.where(self.rng.random(len(index)) < p_traj, along_trajectory, goal)
+        return np.where(self.rng.random(len(index)) < c.p_current_goal, index, goal)
+
+    def sample(self, batch_size: int) -> ICVFBatch:
+        index = self.rng.integers(0, len(self.final_index), batch_size)
+        intent = self._goals(index)
+        outcome = self._goals(index)
+        outcome = np.where(self.rng.random(batch_size) < self.config.p_same_goal, intent, outcome)
+        as_float = lambda mask: torch.as_tensor(mask, dtype=torch.float32, device=self.device)  # noqa: E731
+        return ICVFBatch(
+            obs=self.obs[index],
+            next_obs=self.next_obs[index],
+            outcome=self.obs[outcome],
+            intent=self.obs[intent],
+            outcome_reached=as_float(outcome == index),
+            intent_reached=as_float(intent == index),
+        )
+
+
+class ICVF(nn.Module):
+    """The ensemble, its target copy and the optimizer: `update(batch) -> dict[str, float]`."""
+
+    def __init__(self, obs_dim: int, config: ICVFConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.members = nn.ModuleList(
+            MultilinearVF(obs_dim, config.hidden) for _ in range(config.ensemble)
+        )
+        self.targets = nn.ModuleList(
+            MultilinearVF(obs_dim, config.hidden) for _ in range(config.ensemble)
+        )
+        self.targets.load_state_dict(self.members.state_dict())
+        self.targets.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.members.parameters(), lr=config.lr)
+
+    @property
+    def phi(self) -> Phi:
+        return self.members[0].phi
+
+    def update(self, batch: ICVFBatch) -> dict[str, float]:
+        loss, info = icvf_loss(
+            self.members, self.targets, batch, self.config.gamma, self.config.expectile
+        )
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        with torch.no_grad():
+            torch._foreach_lerp_(
+                list(self.targets.parameters()), list(self.members.parameters()), self.config.tau
+            )
+        return info
+
+    def value(self, s: Tensor, s_plus: Tensor, z: Tensor) -> Tensor:
+        """Ensemble-mean V(s, s+, z), for inspection and tests."""
+        with torch.no_grad():
+            return torch.stack([m(s, s_plus, z) for m in self.members]).mean(0)
+
+
+def train_icvf(
+    observations: np.ndarray,
+    next_observations: np.ndarray,
+    trajectory_ends: np.ndarray,
+    steps: int,
+    config: ICVFConfig = ICVFConfig(),  # noqa: B008 - frozen dataclass
+    seed: int = 0,
+    device: str = "cpu",
+    progress: bool = True,
+) -> tuple[ICVF, list[dict[str, float]]]:
+    """Train an ICVF for `steps` gradient steps; returns it and a loss log every 1000 steps."""
+    torch.manual_seed(seed)
+    model = ICVF(observations.shape[1], config).to(device)
+    sampler = GoalSampler(
+        observations, next_observations, trajectory_ends, config, np.random.default_rng(seed), device
+    )
+    log: list[dict[str, float]] = []
+    bar = tqdm(range(1, steps + 1), desc="icvf", disable=not progress, mininterval=2.0)
+    for step in bar:
+        info = model.update(sampler.sample(config.batch_size))
+        if step % 1000 == 0 or step == steps:
+            log.append({"step": step, **info})
+            bar.set_postfix(loss=f"{info['icvf/loss']:.4f}")
+    return model, log
+
+
+def save_encoder(phi: Phi, path: str | os.PathLike[str], metadata: dict[str, Any]) -> None:
+    """Save phi as {"kind", "obs_dim", "hidden", "metadata", "state_dict"}, atomically."""
+    payload = {
+        "kind": ENCODER_KIND,
+        "obs_dim": phi.obs_dim,
+        "hidden": list(dim for dim in (phi.net[0].out_features, phi.dim)),
+        "metadata": metadata,
+        "state_dict": phi.state_dict(),
+    }
+    write_with(path, lambda tmp: torch.save(payload, tmp))
+
+
+def load_encoder(path: str | os.PathLike[str], obs_dim: int | None = None) -> Phi:
+    """Load a frozen phi: ours, or the authors' bare state dict (`net.0.*`, `net.2.*`).
+
+    Loaded with `weights_only=True`: a checkpoint cannot run code. A checkpoint whose input
+    size is not `obs_dim` is refused with both sizes.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"encoder file {path} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for a corrupt or foreign file
+        raise UserError(f"cannot read encoder {path}: {type(exc).__name__}: {exc}") from None
+    if isinstance(payload, dict) and payload.get("kind") == ENCODER_KIND:
+        state = payload["state_dict"]
+    elif isinstance(payload, dict) and all(isinstance(v, Tensor) for v in payload.values()):
+        state = payload  # the authors' released format
+    else:
+        raise UserError(f"{path} is not an encoder: expected a state dict with net.0.*, net.2.*")
+    expected = {"net.0.weight", "net.0.bias", "net.2.weight", "net.2.bias"}
+    if set(state) != expected:
+        raise UserError(
+            f"{path} has keys {sorted(state)}; an encoder has {sorted(expected)} "
+            "(Linear-GELU-Linear-GELU)"
+        )
+    hidden = (state["net.0.weight"].shape[0], state["net.2.weight"].shape[0])
+    in_dim = state["net.0.weight"].shape[1]
+    if obs_dim is not None and in_dim != obs_dim:
+        raise UserError(
+            f"encoder {path} takes {in_dim}-dim observations but the task has {obs_dim}"
+        )
+    phi = Phi(in_dim, hidden)
+    phi.load_state_dict(state)
+    phi.requires_grad_(False)
+    return phi.eval()
+
+

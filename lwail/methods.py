@@ -1,0 +1,79 @@
+"""The registry of runnable methods: LWAIL and every baseline, behind one small interface.
+
+A method is a typed config class (the paper's defaults), per-method overrides of it, and a
+`train(config, run, progress)` function that fills a run folder (`lwail.runs.Run`). Baselines
+register themselves from `baselines/`.
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lwail.config import RunConfig, scaled, to_dict, validate, with_overrides
+from lwail.errors import choose
+from lwail.runs import Run, TrainingDiverged, default_run_dir
+
+TrainFn = Callable[[Any, Run, bool], None]
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    config_class: type[RunConfig]
+    train: TrainFn
+    description: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Config fields this method sets apart from the class defaults (e.g. encoder='none')."""
+
+    def config(self, scale: str = "paper", **fields: Any) -> Any:
+        """The method's config at `scale`, then `fields` (dotted keys reach nested configs)."""
+        config = with_overrides(self.config_class(), self.overrides)
+        config = scaled(config, scale)
+        return with_overrides(config, fields)
+
+
+METHODS: dict[str, Method] = {}
+
+
+def register(method: Method) -> Method:
+    METHODS[method.name] = method
+    return method
+
+
+def all_methods() -> dict[str, Method]:
+    import baselines  # noqa: F401 - registers the baselines
+    import lwail.method  # noqa: F401 - registers LWAIL
+
+    return METHODS
+
+
+def get_method(name: str) -> Method:
+    methods = all_methods()
+    return methods[choose("method", name, tuple(methods))]
+
+
+def run_method(
+    method: Method, config: RunConfig, out: Path | None = None, force: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Train `method` with `config` into `out`; a divergence or crash marks the run failed
+    (with the reason in status.json) and re-raises."""
+    validate(config)
+    out = out or default_run_dir(config.scale, method.name, config.task, config.seed)
+    run = Run(Path(out), method.name, to_dict(config), force=force)
+    try:
+        method.train(config, run, progress)
+    except TrainingDiverged as exc:
+        run.fail(f"diverged: {exc}")
+        raise
+    except KeyboardInterrupt:
+        run.fail("interrupted")
+        raise
+    except Exception as exc:
+        run.fail(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}")
+        raise
+    return Path(out)

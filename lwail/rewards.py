@@ -1,0 +1,148 @@
+"""Where a TD3 learner's reward comes from: the env's, its sigmoid, or LWAIL's critic.
+
+The off-policy loop (`lwail.trainer`) is the same for all three; only this object differs. A
+reward source scores sampled batches, runs its own update schedule after each env step, and
+reports the per-step pseudo-reward at evaluation (Figures 8 and 9).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from lwail.buffer import ReplayBuffer
+from lwail.config import CriticConfig
+from lwail.critic import Critic, critic_loss, pseudo_reward
+from lwail.encoders import embed
+from lwail.td3 import Batch
+
+
+class RewardSource(Protocol):
+    learned: bool
+    """True when the reward is a learned function of (s, s') that changes during training."""
+
+    def batch_rewards(self, batch: Batch) -> Tensor:
+        """(B,) rewards for a replay batch, whose `rewards` field holds the env's."""
+        ...
+
+    def pair_rewards(self, obs: Tensor, next_obs: Tensor) -> Tensor:
+        """(B,) learned rewards of (s, s') pairs (only for `learned` sources)."""
+        ...
+
+    def after_step(self, step: int, buffer: ReplayBuffer) -> dict[str, float]:
+        """Run the source's scheduled updates after env step `step`; {} if none ran."""
+        ...
+
+    def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
+        """Mean per-step learned reward over evaluation pairs, with and without the sigmoid."""
+        ...
+
+
+class EnvReward:
+    """TD3 on the true reward (Table 10, first row)."""
+
+    learned = False
+
+    def batch_rewards(self, batch: Batch) -> Tensor:
+        return batch.rewards
+
+    def pair_rewards(self, obs: Tensor, next_obs: Tensor) -> Tensor:
+        raise TypeError("the env reward is not a function of (s, s')")
+
+    def after_step(self, step: int, buffer: ReplayBuffer) -> dict[str, float]:
+        return {}
+
+    def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
+        return {}
+
+
+class SigmoidEnvReward(EnvReward):
+    """TD3 on sigmoid(true reward) (Table 10, second row): the squashing alone, no critic."""
+
+    def batch_rewards(self, batch: Batch) -> Tensor:
+        return torch.sigmoid(batch.rewards)
+
+
+class WassersteinReward:
+    """LWAIL's reward: sigmoid(-f(phi(s), phi(s'))) with f trained against the expert's pairs.
+
+    Schedule (SPEC.md step 2): at `learning_starts` the critic pretrains for
+    `pretrain_steps` full-batch steps on the transitions so far (uniform random actions);
+    then every `update_every` steps it takes `update_steps` full-batch steps on exactly the
+    `update_every` pairs gathered since, against as many expert pairs.
+    """
+
+    learned = True
+
+    def __init__(
+        self,
+        *,
+        encoder: nn.Module,
+        config: CriticConfig,
+        expert_obs: np.ndarray,
+        expert_next_obs: np.ndarray,
+        learning_starts: int,
+        device: torch.device | str,
+        generator: torch.Generator,
+    ) -> None:
+        self.encoder = encoder
+        self.config = config
+        self.learning_starts = learning_starts
+        self.generator = generator
+        self.critic = Critic(encoder.dim, config.hidden, config.input_form).to(device)
+        self.optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
+        self.expert_obs = torch.as_tensor(expert_obs, dtype=torch.float32, device=device)
+        self.expert_next_obs = torch.as_tensor(expert_next_obs, dtype=torch.float32, device=device)
+        self.updates = 0
+
+    def _expert_pairs(self, count: int) -> tuple[Tensor, Tensor]:
+        """`count` expert pairs: the set tiled to at least `count`, then drawn without
+        replacement, so every pair appears about equally often."""
+        n = self.expert_obs.shape[0]
+        tiled = torch.arange(n, device=self.expert_obs.device).repeat(-(-count // n))
+        pick = torch.randperm(len(tiled), generator=self.generator, device=tiled.device)[:count]
+        index = tiled[pick]
+        return self.expert_obs[index], self.expert_next_obs[index]
+
+    def fit(self, agent_obs: Tensor, agent_next_obs: Tensor, steps: int) -> dict[str, float]:
+        """`steps` full-batch Adam steps of the critic on these agent pairs."""
+        expert_obs, expert_next = self._expert_pairs(agent_obs.shape[0])
+        x_expert = self.critic.pair_input(embed(self.encoder, expert_obs), embed(self.encoder, expert_next))
+        x_agent = self.critic.pair_input(embed(self.encoder, agent_obs), embed(self.encoder, agent_next_obs))
+        info: dict[str, float] = {}
+        for _ in range(steps):
+            loss, info = critic_loss(
+                self.critic, x_expert, x_agent, self.config.gp_coef, self.generator
+            )
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+        self.updates += 1
+        return {**info, "critic/updates": float(self.updates)}
+
+    def after_step(self, step: int, buffer: ReplayBuffer) -> dict[str, float]:
+        c = self.config
+        if step == self.learning_starts:
+            return self.fit(*buffer.recent(self.learning_starts), c.pretrain_steps)
+        if step > self.learning_starts and (step - self.learning_starts) % c.update_every == 0:
+            return self.fit(*buffer.recent(c.update_every), c.update_steps)
+        return {}
+
+    def pair_rewards(self, obs: Tensor, next_obs: Tensor) -> Tensor:
+        with torch.no_grad():
+            return pseudo_reward(self.critic, embed(self.encoder, obs), embed(self.encoder, next_obs))
+
+    def batch_rewards(self, batch: Batch) -> Tensor:
+        return self.pair_rewards(batch.obs, batch.next_obs)
+
+    def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
+        with torch.no_grad():
+            x = self.critic.pair_input(embed(self.encoder, obs), embed(self.encoder, next_obs))
+            f = self.critic(x)
+        return {
+            "pseudo_reward": torch.sigmoid(-f).mean().item(),
+            "pseudo_reward_raw": (-f).mean().item(),
+        }

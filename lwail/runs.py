@@ -1,0 +1,142 @@
+"""A run's folder: its config, evaluation curve, training log and status, written atomically.
+
+Layout of `<out>/`:
+  config.json    the resolved config, the method, the machine and the commit
+  curve.csv      one row per evaluation (step, return, normalized_score, ..., pseudo_reward)
+  train.csv      training losses, one row per logging interval
+  status.json    {"status": "running" | "complete" | "failed", "reason", "wall_time_s", ...}
+A reader treats a run as finished only when status.json says "complete".
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import platform
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+from lwail.errors import UserError
+from lwail.io import write_json, write_text
+from lwail.paths import PROJECT_ROOT
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss, reward or observation became NaN or inf; the run stops with the reason."""
+
+
+def check_finite(info: dict[str, float], where: str) -> None:
+    for key, value in info.items():
+        if not math.isfinite(value):
+            raise TrainingDiverged(f"{key} became {value} at {where}")
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    commit = out.stdout.strip() or "unknown"
+    return commit + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def machine() -> dict[str, Any]:
+    import torch
+
+    return {
+        "host": platform.node(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
+    }
+
+
+def default_run_dir(scale: str, method: str, task: str, seed: int) -> Path:
+    return PROJECT_ROOT / "results" / scale / method / task / f"seed{seed}"
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def read_status(out: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads((out / "status.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+class Run:
+    """Owns a run folder. Created at the start of training; `finish` or `fail` at the end."""
+
+    def __init__(self, out: Path, method: str, config: dict[str, Any], force: bool = False):
+        status = read_status(out)
+        if status and status.get("status") == "complete" and not force:
+            raise UserError(f"{out} already holds a complete run; pass --force or another --out")
+        self.out = out
+        self.start = time.time()
+        self.curve: list[dict[str, Any]] = []
+        self.train: list[dict[str, Any]] = []
+        out.mkdir(parents=True, exist_ok=True)
+        for stale in ("curve.csv", "train.csv"):
+            (out / stale).unlink(missing_ok=True)
+        write_json(
+            out / "config.json",
+            {"method": method, "config": config, "machine": machine(), "commit": git_commit()},
+        )
+        self._status("running")
+
+    @property
+    def wall_time(self) -> float:
+        return time.time() - self.start
+
+    def _status(self, status: str, **extra: Any) -> None:
+        write_json(
+            self.out / "status.json",
+            {"status": status, "wall_time_s": round(self.wall_time, 1), **extra},
+        )
+
+    def log_eval(self, row: dict[str, Any]) -> None:
+        self.curve.append({**row, "wall_time_s": round(self.wall_time, 1)})
+        write_text(self.out / "curve.csv", _csv(self.curve))
+        if self.train:
+            write_text(self.out / "train.csv", _csv(self.train))
+
+    def log_train(self, row: dict[str, Any]) -> None:
+        self.train.append(row)
+
+    def finish(self, **summary: Any) -> None:
+        if self.train:
+            write_text(self.out / "train.csv", _csv(self.train))
+        self._status("complete", **summary)
+
+    def fail(self, reason: str) -> None:
+        if self.train:
+            write_text(self.out / "train.csv", _csv(self.train))
+        self._status("failed", reason=reason)

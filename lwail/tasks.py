@@ -1,0 +1,125 @@
+"""The task registry: which gymnasium env each task name means, and how its returns are scored.
+
+Scores are D4RL-normalized, 100 * (R - ref_min) / (ref_max - ref_min), with D4RL's reference
+returns (SPEC.md), so our numbers sit beside the paper's. Gymnasium 1.x only has the -v5 MuJoCo
+tasks; D4RL's data came from -v2, so observation sizes differ for Ant (105 here, 111 there).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+
+from lwail.errors import choose
+
+
+@dataclass(frozen=True)
+class Task:
+    """One benchmark task: a gymnasium env plus the facts a run needs about it."""
+
+    name: str
+    env_id: str
+    obs_dim: int
+    act_dim: int
+    max_episode_steps: int
+    ref_min_score: float
+    ref_max_score: float
+    family: str
+    """'mujoco' or 'maze2d'."""
+    minari_expert_id: str | None
+    """The Minari dataset holding this task's expert data, downloaded where the network allows."""
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    kwargs_factory: Callable[[], dict[str, Any]] | None = None
+    """Keyword arguments computed on first use (a generated MuJoCo xml file, say)."""
+    wrapper: Callable[[gym.Env], gym.Env] | None = None
+    """Applied after gym.make: the fixed-start, flat-observation maze2d wrapper, say."""
+    description: str = ""
+
+    def make_env(self, render_mode: str | None = None) -> gym.Env:
+        """A fresh env for this task (seed it through `reset(seed=...)`)."""
+        kwargs = dict(self.env_kwargs)
+        if self.kwargs_factory is not None:
+            kwargs.update(self.kwargs_factory())
+        env = gym.make(self.env_id, render_mode=render_mode, **kwargs)
+        if self.wrapper is not None:
+            env = self.wrapper(env)
+        return env
+
+    def normalized_score(self, episode_return: float) -> float:
+        """D4RL normalization: 0 is the random policy's return, 100 the expert's."""
+        span = self.ref_max_score - self.ref_min_score
+        return 100.0 * (episode_return - self.ref_min_score) / span
+
+
+def _mujoco(name: str, env_id: str, obs: int, act: int, ref: tuple[float, float], **kw: Any) -> Task:
+    return Task(
+        name=name,
+        env_id=env_id,
+        obs_dim=obs,
+        act_dim=act,
+        max_episode_steps=1000,
+        ref_min_score=ref[0],
+        ref_max_score=ref[1],
+        family="mujoco",
+        minari_expert_id=kw.pop("minari_expert_id", f"mujoco/{name}/expert-v0"),
+        **kw,
+    )
+
+
+def _short_torso_kwargs() -> dict[str, Any]:
+    from lwail.mismatch import short_torso_xml  # writes the xml only when the task is used
+
+    return {"xml_file": str(short_torso_xml())}
+
+
+def _maze(name: str, maze: str, steps: int, ref: tuple[float, float]) -> Task:
+    from lwail import maze2d
+
+    return Task(
+        name=name,
+        env_id=f"PointMaze_{maze}-v3",
+        obs_dim=4,
+        act_dim=2,
+        max_episode_steps=steps,
+        ref_min_score=ref[0],
+        ref_max_score=ref[1],
+        family="maze2d",
+        minari_expert_id=f"D4RL/pointmaze/{maze.lower()}-v2",
+        env_kwargs=maze2d.env_kwargs(maze),
+        wrapper=maze2d.wrapper(maze),
+        description=f"PointMaze {maze}: fixed start and goal as in D4RL maze2d, 4-dim observation",
+    )
+
+
+def _build() -> dict[str, Task]:
+    tasks = [
+        _mujoco("hopper", "Hopper-v5", 11, 3, (-20.272305, 3234.3)),
+        _mujoco("halfcheetah", "HalfCheetah-v5", 17, 6, (-280.178953, 12135.0)),
+        _mujoco("walker2d", "Walker2d-v5", 17, 6, (1.629008, 4592.3)),
+        _mujoco("ant", "Ant-v5", 105, 8, (-325.6, 3879.7)),
+        _mujoco(
+            "halfcheetah-mismatch",
+            "HalfCheetah-v5",
+            17,
+            6,
+            (-280.178953, 12135.0),
+            minari_expert_id=None,
+            kwargs_factory=_short_torso_kwargs,
+            description="HalfCheetah with the torso halved (SMODICE); the expert side of Table 9",
+        ),
+        _maze("maze2d-umaze", "UMaze", 300, (23.85, 161.86)),
+        _maze("maze2d-medium", "Medium", 600, (13.13, 277.39)),
+        _maze("maze2d-large", "Large", 800, (6.7, 273.99)),
+    ]
+    return {t.name: t for t in tasks}
+
+
+TASKS: dict[str, Task] = _build()
+
+
+def get_task(name: str) -> Task:
+    """The task called `name`; an unknown name raises a UserError listing the valid ones."""
+    return TASKS[choose("task", name, tuple(TASKS))]

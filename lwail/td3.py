@@ -1,0 +1,209 @@
+"""TD3 (Fujimoto et al. 2018) as sfujim/TD3 writes it, with the settings of SPEC.md.
+
+Reused by LWAIL (on the pseudo-reward), by the TD3 baselines (true and sigmoid reward) and by
+`lwail expert train`. The update never samples a buffer or touches an env: it takes a batch.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from lwail.errors import UserError
+from lwail.io import write_with
+from lwail.nets import mlp
+
+ACTOR_KIND = "lwail-td3-actor"
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """TD3's hyperparameters (Table 3 and TD3's paper)."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    actor_lr: float = 3e-4
+    critic_lr: float = 1e-3
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    policy_noise: float = 0.2
+    """Target policy smoothing noise std, in units of the action bound."""
+    noise_clip: float = 0.5
+    policy_delay: int = 2
+    exploration_noise: float = 0.1
+    """Gaussian exploration noise std, in units of the action bound."""
+    buffer_size: int = 1_000_000
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A replay sample: (B, obs), (B, act), (B,) reward, (B, obs), (B,) terminated (1.0/0.0)."""
+
+    obs: Tensor
+    actions: Tensor
+    rewards: Tensor
+    next_obs: Tensor
+    terminated: Tensor
+
+
+class Actor(nn.Module):
+    """Deterministic policy: tanh-squashed MLP scaled to the action bound. (B, obs) -> (B, act)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, max_action: float, hidden: tuple[int, ...]):
+        super().__init__()
+        self.obs_dim, self.act_dim, self.max_action = obs_dim, act_dim, max_action
+        self.hidden = tuple(hidden)
+        self.net = mlp(obs_dim, hidden, act_dim)
+
+    def forward(self, obs: Tensor) -> Tensor:
+        return self.max_action * torch.tanh(self.net(obs))
+
+
+class TwinCritic(nn.Module):
+    """Q1, Q2 over concat(s, a). (B, obs), (B, act) -> (B,), (B,)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
+        super().__init__()
+        self.q1 = mlp(obs_dim + act_dim, hidden, 1)
+        self.q2 = mlp(obs_dim + act_dim, hidden, 1)
+
+    def forward(self, obs: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
+        x = torch.cat([obs, actions], dim=-1)
+        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
+
+
+def td3_target(
+    critic_target: TwinCritic,
+    actor_target: Actor,
+    batch: Batch,
+    gamma: float,
+    policy_noise: float,
+    noise_clip: float,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))), eps ~ N(0, sigma).
+
+    Noise and its clip scale with the action bound; the noisy action is clipped to the bound.
+    """
+    with torch.no_grad():
+        bound = actor_target.max_action
+        noise = torch.randn(
+            batch.actions.shape, generator=generator, device=batch.actions.device
+        ) * (policy_noise * bound)
+        noise = noise.clamp(-noise_clip * bound, noise_clip * bound)
+        next_action = (actor_target(batch.next_obs) + noise).clamp(-bound, bound)
+        q1, q2 = critic_target(batch.next_obs, next_action)
+        return batch.rewards + gamma * (1.0 - batch.terminated) * torch.min(q1, q2)
+
+
+class TD3:
+    """Networks, targets, optimizers and the update counter that times the policy delay."""
+
+    def __init__(
+        self,
+        *,
+        obs_dim: int,
+        act_dim: int,
+        max_action: float,
+        config: TD3Config,
+        device: torch.device | str = "cpu",
+        generator: torch.Generator | None = None,
+    ) -> None:
+        self.config = config
+        self.generator = generator
+        self.actor = Actor(obs_dim, act_dim, max_action, config.hidden).to(device)
+        self.critic = TwinCritic(obs_dim, act_dim, config.hidden).to(device)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        self.updates = 0
+
+    def act(self, obs: Tensor) -> Tensor:
+        """The deterministic action for (B, obs) or (obs,) observations."""
+        with torch.no_grad():
+            return self.actor(obs)
+
+    def update(self, batch: Batch) -> dict[str, float]:
+        """One critic step; every `policy_delay` updates one actor step and the target updates."""
+        c = self.config
+        self.updates += 1
+        target = td3_target(
+            self.critic_target,
+            self.actor_target,
+            batch,
+            c.gamma,
+            c.policy_noise,
+            c.noise_clip,
+            self.generator,
+        )
+        q1, q2 = self.critic(batch.obs, batch.actions)
+        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimizer.step()
+        info = {"td3/critic_loss": critic_loss.item(), "td3/q": q1.mean().item()}
+        if self.updates % c.policy_delay == 0:
+            actor_loss = -self.critic.q1(torch.cat([batch.obs, self.actor(batch.obs)], -1)).mean()
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self.actor_optimizer.step()
+            with torch.no_grad():
+                for net, target_net in (
+                    (self.critic, self.critic_target),
+                    (self.actor, self.actor_target),
+                ):
+                    torch._foreach_lerp_(
+                        list(target_net.parameters()), list(net.parameters()), c.tau
+                    )
+            info["td3/actor_loss"] = actor_loss.item()
+        return info
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "updates": self.updates,
+        }
+
+
+def save_actor(actor: Actor, path: str | os.PathLike[str], metadata: dict[str, Any]) -> None:
+    """Save a policy others can roll out (`lwail data expert --policy x.pt`), atomically."""
+    payload = {
+        "kind": ACTOR_KIND,
+        "obs_dim": actor.obs_dim,
+        "act_dim": actor.act_dim,
+        "max_action": actor.max_action,
+        "hidden": list(actor.hidden),
+        "metadata": metadata,
+        "state_dict": actor.state_dict(),
+    }
+    write_with(path, lambda tmp: torch.save(payload, tmp))
+
+
+def load_actor(path: str | os.PathLike[str]) -> tuple[Actor, dict[str, Any]]:
+    """Load a saved actor with `weights_only=True`; returns it (eval mode) and its metadata."""
+    path = Path(path)
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # corrupt or foreign file
+        raise UserError(f"cannot read policy {path}: {type(exc).__name__}: {exc}") from None
+    if not isinstance(payload, dict) or payload.get("kind") != ACTOR_KIND:
+        raise UserError(f"{path} is not an lwail TD3 actor (saved by `lwail expert train`)")
+    actor = Actor(
+        payload["obs_dim"], payload["act_dim"], payload["max_action"], tuple(payload["hidden"])
+    )
+    actor.load_state_dict(payload["state_dict"])
+    return actor.eval(), dict(payload["metadata"])
+

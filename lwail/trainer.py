@@ -1,0 +1,152 @@
+"""The off-policy training loop: TD3 on whatever reward source it is given (Algorithm 1).
+
+One loop serves LWAIL (the Wasserstein critic's pseudo-reward), TD3 on the true reward and TD3
+on the sigmoid of the true reward. Time-limit ends are not terminals: TD3 bootstraps through
+them. Evaluations at step 0 and every `eval_every` steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from lwail.buffer import ReplayBuffer
+from lwail.config import OffPolicyConfig
+from lwail.evaluation import evaluate
+from lwail.rewards import RewardSource
+from lwail.runs import Run, TrainingDiverged, check_finite
+from lwail.tasks import get_task
+from lwail.td3 import TD3
+
+TRAIN_LOG_EVERY = 1000
+
+
+def train_off_policy(
+    config: OffPolicyConfig,
+    reward: RewardSource,
+    run: Run,
+    progress: bool = True,
+) -> TD3:
+    """Train TD3 for `config.total_steps` env steps on `reward`; log into `run`."""
+    task = get_task(config.task)
+    device = torch.device(config.device)
+    torch.manual_seed(config.seed)
+    generator = torch.Generator(device=device).manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    env, eval_env = task.make_env(), task.make_env()
+    env.action_space.seed(config.seed)
+    low, high = env.action_space.low, env.action_space.high
+    max_action = float(high[0])
+    agent = TD3(
+        obs_dim=task.obs_dim,
+        act_dim=task.act_dim,
+        max_action=max_action,
+        config=config.td3,
+        device=device,
+        generator=generator,
+    )
+    buffer = ReplayBuffer(
+        task.obs_dim, task.act_dim, min(config.td3.buffer_size, config.total_steps), device
+    )
+    eager = reward.learned and config.relabel == "eager"
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)
+        return agent.act(obs_t).cpu().numpy()
+
+    def evaluation(step: int) -> dict[str, float]:
+        stats = evaluate(
+            policy,
+            eval_env,
+            task,
+            config.eval_episodes,
+            seed=config.seed + 100,
+            scorer=lambda o, n: reward.evaluation_stats(o.to(device), n.to(device)),
+        )
+        check_finite(stats, f"evaluation at step {step}")
+        run.log_eval({"step": step, **stats})
+        return stats
+
+    stats = evaluation(0)
+    means: dict[str, list[float]] = defaultdict(list)
+    obs, _ = env.reset(seed=config.seed)
+    episode_return, episode_returns = 0.0, []
+    bar = tqdm(
+        total=config.total_steps, desc=f"{task.name} s{config.seed}", disable=not progress,
+        mininterval=2.0, unit="step",
+    )
+    last_eval_time, last_eval_step = time.time(), 0
+    for step in range(1, config.total_steps + 1):
+        if step <= config.start_steps:
+            action = rng.uniform(low, high).astype(np.float32)
+        else:
+            noise = rng.normal(0.0, config.td3.exploration_noise * max_action, task.act_dim)
+            action = np.clip(policy(obs) + noise, low, high).astype(np.float32)
+        next_obs, env_reward, terminated, truncated, _ = env.step(action)
+        if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
+            raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
+        learned = 0.0
+        if eager:
+            pair = [torch.as_tensor(x, dtype=torch.float32, device=device)[None] for x in (obs, next_obs)]
+            learned = reward.pair_rewards(*pair).item()
+        buffer.add(obs, action, env_reward, next_obs, terminated, learned)
+        episode_return += float(env_reward)
+        obs = next_obs
+        if terminated or truncated:
+            episode_returns.append(episode_return)
+            episode_return = 0.0
+            obs, _ = env.reset()
+
+        update_info = reward.after_step(step, buffer)
+        if update_info:
+            check_finite(update_info, f"critic update at step {step}")
+            run.log_train({"step": step, **update_info})
+            if eager:
+                buffer.relabel(reward.pair_rewards)
+
+        if step >= config.learning_starts:
+            batch = buffer.sample(config.td3.batch_size, generator, learned=eager)
+            if not eager:
+                batch = type(batch)(
+                    batch.obs, batch.actions, reward.batch_rewards(batch), batch.next_obs,
+                    batch.terminated,
+                )
+            for key, value in agent.update(batch).items():
+                means[key].append(value)
+            means["train/reward"].append(batch.rewards.mean().item())
+
+        if step % TRAIN_LOG_EVERY == 0 and means:
+            row = {key: float(np.mean(values)) for key, values in means.items()}
+            check_finite(row, f"TD3 update before step {step}")
+            if episode_returns:
+                row["train/episode_return"] = float(np.mean(episode_returns))
+            run.log_train({"step": step, **row})
+            means.clear()
+            episode_returns.clear()
+
+        bar.update(1)
+        if step % config.eval_every == 0 or step == config.total_steps:
+            stats = evaluation(step)
+            now = time.time()
+            rate = (step - last_eval_step) / max(now - last_eval_time, 1e-9)
+            last_eval_time, last_eval_step = now, step
+            eta = (config.total_steps - step) / rate
+            pseudo = f" | pseudo {stats['pseudo_reward']:.3f}" if "pseudo_reward" in stats else ""
+            bar.write(
+                f"step {step}/{config.total_steps} | return {stats['return']:.1f} "
+                f"| score {stats['normalized_score']:.1f}{pseudo} | {rate:.0f} steps/s "
+                f"| ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}"
+            )
+            bar.set_postfix(score=f"{stats['normalized_score']:.1f}")
+    bar.close()
+    run.finish(
+        final_return=stats["return"],
+        final_normalized_score=stats["normalized_score"],
+        steps=config.total_steps,
+    )
+    return agent
