@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from lwail.config import OffPolicyConfig
+from pathlib import Path
+
+from lwail.config import OffPolicyConfig, to_dict, validate
 from lwail.methods import Method, register
 from lwail.rewards import EnvReward, SigmoidEnvReward
-from lwail.runs import Run
+from lwail.runs import Run, read_status
+from lwail.td3 import save_actor
 from lwail.trainer import train_off_policy
 
 
@@ -26,3 +29,27 @@ register(
         "TD3 on sigmoid(true reward) (Table 10)",
     )
 )
+
+
+def train_expert(config: OffPolicyConfig, run_dir: Path, actor_path: Path, command: str) -> Path:
+    """`lwail expert train`: TD3 on the true reward, its final actor saved as a policy file
+    (weights only) with its provenance, for `lwail data expert --policy`."""
+    validate(config)
+    run = Run(run_dir, "expert-td3", to_dict(config), force=True)
+    agent = train_off_policy(config, EnvReward(), run, progress=True)
+    status = read_status(run_dir) or {}
+    save_actor(
+        agent.actor.cpu(),
+        actor_path,
+        {
+            "task": config.task,
+            "steps": config.total_steps,
+            "seed": config.seed,
+            "command": command,
+            "run": str(run_dir),
+            "final_return": status.get("final_return"),
+            "final_normalized_score": status.get("final_normalized_score"),
+            "wall_time_s": status.get("wall_time_s"),
+        },
+    )
+    return actor_path

@@ -73,9 +73,7 @@ class ReplayBuffer:
     ) -> Batch:
         """A uniform sample, its rewards from `reward_fn` if given, else the stored learned
         rewards (`learned=True`) or the env's."""
-        index = torch.randint(
-            0, self.size, (batch_size,), generator=generator, device=self.device
-        )
+        index = torch.randint(0, self.size, (batch_size,), generator=generator, device=self.device)
         obs, next_obs = self.obs[index], self.next_obs[index]
         if reward_fn is not None:
             with torch.no_grad():

@@ -10,8 +10,16 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, NoReturn
 
 from lwail.errors import UserError
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (`lwail: error: ...`), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def positive_int(text: str) -> int:
@@ -41,7 +49,9 @@ def trajectories(text: str) -> int | None:
 def cmd_envs(args: argparse.Namespace) -> int:
     from lwail.tasks import TASKS
 
-    print(f"{'task':<22}{'env id':<22}{'obs':>5}{'act':>5}{'steps':>7}{'ref min':>13}{'ref max':>11}")
+    print(
+        f"{'task':<22}{'env id':<22}{'obs':>5}{'act':>5}{'steps':>7}{'ref min':>13}{'ref max':>11}"
+    )
     for task in TASKS.values():
         print(
             f"{task.name:<22}{task.env_id:<22}{task.obs_dim:>5}{task.act_dim:>5}"
@@ -92,8 +102,35 @@ def cmd_train(args: argparse.Namespace) -> int:
     if "encoder" in fields and "encoder" not in known:
         raise UserError(f"method {method.name} takes no --encoder")
     config = method.config(args.scale, **fields)
+    config = method.config(args.scale, **fields, **parse_set(args.set, config))
+    apply_threads(args)
     out = run_method(method, config, Path(args.out) if args.out else None, force=args.force)
     print(f"run complete: {out}")
+    return 0
+
+
+def cmd_expert_train(args: argparse.Namespace) -> int:
+    from baselines.td3 import train_expert
+    from lwail.methods import get_method
+    from lwail.paths import cache_dir
+    from lwail.runs import default_run_dir
+    from lwail.tasks import get_task
+
+    get_task(args.task)
+    method = get_method("td3")
+    fields: dict[str, Any] = {"task": args.task, "seed": args.seed, "device": args.device}
+    if args.steps is not None:
+        fields["total_steps"] = args.steps
+    config = method.config(args.scale, **fields)
+    config = method.config(args.scale, **fields, **parse_set(args.set, config))
+    apply_threads(args)
+    out = Path(args.out) if args.out else cache_dir() / "experts" / f"{args.task}-td3.pt"
+    if out.suffix != ".pt":
+        raise UserError(f"--out must end in .pt (a weights-only policy file), got {out}")
+    command = "lwail " + " ".join(sys.argv[1:])
+    run_dir = default_run_dir(config.scale, "expert-td3", config.task, config.seed)
+    train_expert(config, run_dir, out, command)
+    print(f"expert policy saved: {out} (run: {run_dir})")
     return 0
 
 
@@ -123,9 +160,77 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any config field, dotted for nested ones (e.g. critic.input_form=difference)",
+    )
+    parser.add_argument("--threads", type=positive_int, help="torch CPU threads")
+
+
+def parse_set(items: list[str], config: Any) -> dict[str, Any]:
+    """`KEY=VALUE` strings -> overrides of `config`'s fields, typed by their annotations."""
+    import dataclasses
+    import typing
+
+    overrides: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise UserError(f"--set takes KEY=VALUE, got {item!r}")
+        target: Any = config
+        hint: Any = None
+        for name in key.split("."):
+            if not dataclasses.is_dataclass(target):
+                raise UserError(f"config field {key!r}: {name!r} is inside a plain value")
+            hints = typing.get_type_hints(type(target))
+            if name not in hints:
+                raise UserError(f"unknown config field {key!r}; valid: {', '.join(sorted(hints))}")
+            target, hint = getattr(target, name), hints[name]
+        overrides[key] = _parse_value(key, text, hint)
+    return overrides
+
+
+def _parse_value(key: str, text: str, hint: Any) -> Any:
+    """Read `text` as a value of type `hint` (int, float, bool, str, tuple[int, ...], Literal,
+    or X | None)."""
+    import types
+    import typing
+
+    origin, options = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if text.lower() in ("none", "null", "all"):
+            return None
+        return _parse_value(key, text, next(o for o in options if o is not type(None)))
+    if origin is typing.Literal:
+        if text not in options:
+            raise UserError(f"--set {key}: {text!r} is not one of {', '.join(map(str, options))}")
+        return text
+    try:
+        if hint is bool:
+            return {"true": True, "false": False}[text.lower()]
+        if hint in (int, float, str):
+            return hint(text)
+        if origin is tuple:
+            return tuple(int(x) for x in text.strip("()[]").split(",") if x.strip())
+    except (KeyError, ValueError):
+        raise UserError(f"--set {key}: cannot read {text!r} as {hint}") from None
+    raise UserError(f"--set {key}: fields of type {hint} cannot be set from the command line")
+
+
+def apply_threads(args: argparse.Namespace) -> None:
+    if getattr(args, "threads", None):
+        import torch
+
+        torch.set_num_threads(args.threads)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="lwail", description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = Parser(prog="lwail", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     commands.add_parser("envs", help="list the tasks").set_defaults(func=cmd_envs)
     commands.add_parser("methods", help="list the methods").set_defaults(func=cmd_methods)
@@ -144,10 +249,26 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--trajectories", type=trajectories, default=1, help="N or all")
     train.add_argument("--subsample", type=positive_int, help="keep 1 expert pair in N")
     train.add_argument("--force", action="store_true", help="overwrite a complete run")
+    add_common(train)
     train.set_defaults(func=cmd_train)
 
+    expert = commands.add_parser("expert", help="expert policies").add_subparsers(
+        dest="expert_command", required=True, parser_class=Parser
+    )
+    expert_train = expert.add_parser("train", help="train a TD3 expert on the true reward")
+    expert_train.add_argument("task")
+    expert_train.add_argument("--seed", type=seed, default=0)
+    expert_train.add_argument("--scale", default="paper", help="paper | quick | smoke")
+    expert_train.add_argument(
+        "--steps", type=positive_int, help="env steps, overriding the scale's"
+    )
+    expert_train.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    expert_train.add_argument("--out", help="policy file (default .cache/experts/TASK-td3.pt)")
+    add_common(expert_train)
+    expert_train.set_defaults(func=cmd_expert_train)
+
     icvf = commands.add_parser("icvf", help="ICVF encoders").add_subparsers(
-        dest="icvf_command", required=True
+        dest="icvf_command", required=True, parser_class=Parser
     )
     icvf_train = icvf.add_parser("train", help="train phi on the task's random dataset")
     icvf_train.add_argument("task")
@@ -172,7 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"lwail: error: {exc}", file=sys.stderr)
         return 2
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 from lwail.critic import InputForm
@@ -147,8 +148,11 @@ def validate(config: RunConfig) -> None:
     choose("device", config.device.split(":")[0], ("cpu", "cuda"))
     if isinstance(config, OffPolicyConfig) and config.start_steps < 0:
         raise UserError(f"start_steps must be >= 0, got {config.start_steps}")
-    if isinstance(config, LWAILConfig) and config.critic.update_every <= 0:
-        raise UserError("critic.update_every must be a positive integer")
+    if isinstance(config, LWAILConfig):
+        if config.critic.update_every <= 0:
+            raise UserError("critic.update_every must be a positive integer")
+        if config.encoder not in ("auto", "none") and not Path(config.encoder).is_file():
+            raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")
 
 
 def to_dict(config: Any) -> dict[str, Any]:

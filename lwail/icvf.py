@@ -46,7 +46,7 @@ class ICVFConfig:
 
 
 class Phi(nn.Module):
-    """The state encoder phi: Linear-GELU-Linear-GELU (the authors' PyTorch port), (B, obs) -> (B, d).
+    """The state encoder phi, (B, obs) -> (B, d): Linear-GELU-Linear-GELU (the authors' port).
 
     Its state dict has keys `net.0.*`, `net.2.*`, the released encoders' format.
     """
@@ -125,16 +125,16 @@ def icvf_loss(
             next_vz.append(target.combine(phi_next, psi_z, t_z))
             vz.append(target.combine(phi_s, psi_z, t_z))
         advantage = (
-            reward_z
-            + gamma * mask_z * torch.stack(next_vz).min(0).values
-            - torch.stack(vz).mean(0)
+            reward_z + gamma * mask_z * torch.stack(next_vz).min(0).values - torch.stack(vz).mean(0)
         )
     loss = torch.zeros((), device=batch.obs.device)
     values = []
     for member, next_value in zip(members, next_q, strict=True):
         psi_plus, psi_z = member.psi(goals).split(n)
         value = member.combine(member.phi(batch.obs), psi_plus, member.T(psi_z))
-        loss = loss + expectile_loss(advantage, reward + gamma * mask * next_value - value, expectile)
+        loss = loss + expectile_loss(
+            advantage, reward + gamma * mask * next_value - value, expectile
+        )
         values.append(value)
     info = {
         "icvf/loss": loss.item(),
@@ -246,16 +246,25 @@ def train_icvf(
     next_observations: np.ndarray,
     trajectory_ends: np.ndarray,
     steps: int,
-    config: ICVFConfig = ICVFConfig(),  # noqa: B008 - frozen dataclass
+    config: ICVFConfig = ICVFConfig(),
     seed: int = 0,
     device: str = "cpu",
     progress: bool = True,
 ) -> tuple[ICVF, list[dict[str, float]]]:
-    """Train an ICVF for `steps` gradient steps; returns it and a loss log every 1000 steps."""
-    torch.manual_seed(seed)
-    model = ICVF(observations.shape[1], config).to(device)
+    """Train an ICVF for `steps` gradient steps; returns it and a loss log every 1000 steps.
+
+    Seeded by `seed` alone, in a forked RNG: training leaves the caller's random state as it was.
+    """
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        model = ICVF(observations.shape[1], config).to(device)
     sampler = GoalSampler(
-        observations, next_observations, trajectory_ends, config, np.random.default_rng(seed), device
+        observations,
+        next_observations,
+        trajectory_ends,
+        config,
+        np.random.default_rng(seed),
+        device,
     )
     log: list[dict[str, float]] = []
     bar = tqdm(range(1, steps + 1), desc="icvf", disable=not progress, mininterval=2.0)
@@ -272,7 +281,7 @@ def save_encoder(phi: Phi, path: str | os.PathLike[str], metadata: dict[str, Any
     payload = {
         "kind": ENCODER_KIND,
         "obs_dim": phi.obs_dim,
-        "hidden": list(dim for dim in (phi.net[0].out_features, phi.dim)),
+        "hidden": [phi.net[0].out_features, phi.dim],
         "metadata": metadata,
         "state_dict": phi.state_dict(),
     }
@@ -314,5 +323,3 @@ def load_encoder(path: str | os.PathLike[str], obs_dim: int | None = None) -> Ph
     phi.load_state_dict(state)
     phi.requires_grad_(False)
     return phi.eval()
-
-

@@ -1,4 +1,4 @@
-"""D4RL maze2d on gymnasium-robotics PointMaze v3: fixed start and goal, flat state, scripted expert.
+"""D4RL maze2d on gymnasium-robotics PointMaze v3: fixed start and goal, flat state, expert.
 
 Cells are (row, col) indices into the maze map. PointMaze's maps are D4RL's maze strings read
 row by row (same padding walls), so a D4RL cell index is a PointMaze cell index. Positions are
@@ -172,7 +172,9 @@ class WaypointController:
         if cell in self.distance:
             return cell
         # Pressed into a wall by a contact: use the nearest reachable cell.
-        return min(self.distance, key=lambda c: float(np.linalg.norm(self.layout.cell_to_xy(c) - xy)))
+        return min(
+            self.distance, key=lambda c: float(np.linalg.norm(self.layout.cell_to_xy(c) - xy))
+        )
 
     def waypoint(self, xy: np.ndarray) -> np.ndarray:
         """Where the ball at `xy` should head now (metres)."""

@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from lwail.config import RunConfig, scaled, to_dict, validate, with_overrides
-from lwail.errors import choose
+from lwail.errors import UserError, choose
 from lwail.runs import Run, TrainingDiverged, default_run_dir
 
 TrainFn = Callable[[Any, Run, bool], None]
@@ -57,7 +59,10 @@ def get_method(name: str) -> Method:
 
 
 def run_method(
-    method: Method, config: RunConfig, out: Path | None = None, force: bool = False,
+    method: Method,
+    config: RunConfig,
+    out: Path | None = None,
+    force: bool = False,
     progress: bool = True,
 ) -> Path:
     """Train `method` with `config` into `out`; a divergence or crash marks the run failed
@@ -65,6 +70,7 @@ def run_method(
     validate(config)
     out = out or default_run_dir(config.scale, method.name, config.task, config.seed)
     run = Run(Path(out), method.name, to_dict(config), force=force)
+    torch.manual_seed(config.seed)  # network inits draw from here, in construction order
     try:
         method.train(config, run, progress)
     except TrainingDiverged as exc:
@@ -73,6 +79,8 @@ def run_method(
     except KeyboardInterrupt:
         run.fail("interrupted")
         raise
+    except UserError:
+        raise  # bad input found during set-up: nothing was written
     except Exception as exc:
         run.fail(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}")
         raise

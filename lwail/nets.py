@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import pairwise
 
 from torch import nn
 
@@ -22,7 +23,7 @@ def mlp(
     """
     layers: list[nn.Module] = []
     dims = [in_dim, *hidden]
-    for i, (a, b) in enumerate(zip(dims[:-1], dims[1:], strict=True)):
+    for i, (a, b) in enumerate(pairwise(dims)):
         layers.append(nn.Linear(a, b))
         if i < len(hidden) - 1 or out_dim is not None or activate_final:
             layers.append(activation())

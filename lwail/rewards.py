@@ -110,8 +110,12 @@ class WassersteinReward:
     def fit(self, agent_obs: Tensor, agent_next_obs: Tensor, steps: int) -> dict[str, float]:
         """`steps` full-batch Adam steps of the critic on these agent pairs."""
         expert_obs, expert_next = self._expert_pairs(agent_obs.shape[0])
-        x_expert = self.critic.pair_input(embed(self.encoder, expert_obs), embed(self.encoder, expert_next))
-        x_agent = self.critic.pair_input(embed(self.encoder, agent_obs), embed(self.encoder, agent_next_obs))
+        x_expert = self.critic.pair_input(
+            embed(self.encoder, expert_obs), embed(self.encoder, expert_next)
+        )
+        x_agent = self.critic.pair_input(
+            embed(self.encoder, agent_obs), embed(self.encoder, agent_next_obs)
+        )
         info: dict[str, float] = {}
         for _ in range(steps):
             loss, info = critic_loss(
@@ -133,7 +137,9 @@ class WassersteinReward:
 
     def pair_rewards(self, obs: Tensor, next_obs: Tensor) -> Tensor:
         with torch.no_grad():
-            return pseudo_reward(self.critic, embed(self.encoder, obs), embed(self.encoder, next_obs))
+            return pseudo_reward(
+                self.critic, embed(self.encoder, obs), embed(self.encoder, next_obs)
+            )
 
     def batch_rewards(self, batch: Batch) -> Tensor:
         return self.pair_rewards(batch.obs, batch.next_obs)

@@ -93,23 +93,36 @@ def read_status(out: Path) -> dict[str, Any] | None:
 
 
 class Run:
-    """Owns a run folder. Created at the start of training; `finish` or `fail` at the end."""
+    """Owns a run folder. Nothing is written until `start`, so a run whose set-up fails on bad
+    input (a missing dataset, a wrong encoder) leaves no folder behind; `finish` or `fail` end
+    it."""
 
     def __init__(self, out: Path, method: str, config: dict[str, Any], force: bool = False):
         status = read_status(out)
         if status and status.get("status") == "complete" and not force:
             raise UserError(f"{out} already holds a complete run; pass --force or another --out")
-        self.out = out
+        self.out, self.method, self.config = out, method, config
+        self.started = False
         self.start = time.time()
         self.curve: list[dict[str, Any]] = []
         self.train: list[dict[str, Any]] = []
-        out.mkdir(parents=True, exist_ok=True)
+
+    def begin(self) -> None:
+        """Create the folder, clear a previous attempt's curve, write config and status."""
+        self.out.mkdir(parents=True, exist_ok=True)
         for stale in ("curve.csv", "train.csv"):
-            (out / stale).unlink(missing_ok=True)
+            (self.out / stale).unlink(missing_ok=True)
         write_json(
-            out / "config.json",
-            {"method": method, "config": config, "machine": machine(), "commit": git_commit()},
+            self.out / "config.json",
+            {
+                "method": self.method,
+                "config": self.config,
+                "machine": machine(),
+                "commit": git_commit(),
+            },
         )
+        self.started = True
+        self.start = time.time()
         self._status("running")
 
     @property
@@ -137,6 +150,8 @@ class Run:
         self._status("complete", **summary)
 
     def fail(self, reason: str) -> None:
+        if not self.started:
+            return
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
         self._status("failed", reason=reason)

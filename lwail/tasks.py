@@ -54,7 +54,9 @@ class Task:
         return 100.0 * (episode_return - self.ref_min_score) / span
 
 
-def _mujoco(name: str, env_id: str, obs: int, act: int, ref: tuple[float, float], **kw: Any) -> Task:
+def _mujoco(
+    name: str, env_id: str, obs: int, act: int, ref: tuple[float, float], **kw: Any
+) -> Task:
     return Task(
         name=name,
         env_id=env_id,

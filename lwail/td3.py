@@ -206,4 +206,3 @@ def load_actor(path: str | os.PathLike[str]) -> tuple[Actor, dict[str, Any]]:
     )
     actor.load_state_dict(payload["state_dict"])
     return actor.eval(), dict(payload["metadata"])
-

@@ -72,13 +72,17 @@ def train_off_policy(
         run.log_eval({"step": step, **stats})
         return stats
 
+    run.begin()
     stats = evaluation(0)
     means: dict[str, list[float]] = defaultdict(list)
     obs, _ = env.reset(seed=config.seed)
     episode_return, episode_returns = 0.0, []
     bar = tqdm(
-        total=config.total_steps, desc=f"{task.name} s{config.seed}", disable=not progress,
-        mininterval=2.0, unit="step",
+        total=config.total_steps,
+        desc=f"{task.name} s{config.seed}",
+        disable=not progress,
+        mininterval=2.0,
+        unit="step",
     )
     last_eval_time, last_eval_step = time.time(), 0
     for step in range(1, config.total_steps + 1):
@@ -92,7 +96,10 @@ def train_off_policy(
             raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
         learned = 0.0
         if eager:
-            pair = [torch.as_tensor(x, dtype=torch.float32, device=device)[None] for x in (obs, next_obs)]
+            pair = [
+                torch.as_tensor(x, dtype=torch.float32, device=device)[None]
+                for x in (obs, next_obs)
+            ]
             learned = reward.pair_rewards(*pair).item()
         buffer.add(obs, action, env_reward, next_obs, terminated, learned)
         episode_return += float(env_reward)
@@ -113,7 +120,10 @@ def train_off_policy(
             batch = buffer.sample(config.td3.batch_size, generator, learned=eager)
             if not eager:
                 batch = type(batch)(
-                    batch.obs, batch.actions, reward.batch_rewards(batch), batch.next_obs,
+                    batch.obs,
+                    batch.actions,
+                    reward.batch_rewards(batch),
+                    batch.next_obs,
                     batch.terminated,
                 )
             for key, value in agent.update(batch).items():

@@ -6,8 +6,8 @@ import torch
 
 from lwail.errors import UserError
 from lwail.icvf import (
-    ICVFConfig,
     GoalSampler,
+    ICVFConfig,
     Phi,
     expectile_loss,
     load_encoder,

@@ -75,13 +75,39 @@ def load_policy(
     if not path.is_file():
         raise UserError(f"policy file {path} does not exist (or use --policy waypoint for maze2d)")
     if path.suffix == ".pt":
-        # Extension point: lwail's own TD3 actors, a torch.load(path, weights_only=True) dict
-        # whose "kind" is "lwail-td3-actor"; their loading comes with lwail.td3.
-        raise UserError(f"policy {path}: .pt policies (lwail TD3 actors) are not supported yet")
+        if not deterministic:
+            raise UserError(
+                f"policy {path} is a deterministic TD3 actor; record it with --deterministic "
+                "and --noise X for noisy actions"
+            )
+        return _td3_policy(path, task)
     if path.suffix != ".zip":
-        raise UserError(f"policy {path}: unknown policy file type {path.suffix!r}; "
-                        "expected an SB3 .zip, a .pt actor or 'waypoint'")  # fmt: skip
+        raise UserError(
+            f"policy {path}: unknown policy file type {path.suffix!r}; "
+            "expected an SB3 .zip, a .pt actor or 'waypoint'"
+        )
     return _sb3_policy(path, task, deterministic, vecnormalize)
+
+
+def _td3_policy(path: Path, task: Task) -> Policy:
+    """An actor saved by `lwail expert train` (weights only, no unpickling); deterministic,
+    like TD3's evaluation. Stochastic recording uses `--noise`."""
+    import torch
+
+    from lwail.td3 import load_actor
+
+    actor, metadata = load_actor(path)
+    if actor.obs_dim != task.obs_dim or actor.act_dim != task.act_dim:
+        raise UserError(
+            f"policy {path} maps {actor.obs_dim}-dim observations to {actor.act_dim}-dim "
+            f"actions; {task.name} has {task.obs_dim} and {task.act_dim}"
+        )
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+
+    return Policy(act, f"lwail-td3 ({metadata.get('task')}, {metadata.get('steps')} steps)")
 
 
 def _zip_data(path: Path) -> dict[str, Any]:
@@ -110,7 +136,11 @@ def _candidates(data: dict[str, Any]) -> list[type]:
 @contextlib.contextmanager
 def _gym_alias() -> Iterator[None]:
     """Make `gym` resolve to gymnasium while old pickles load, then restore sys.modules."""
-    names = {"gym": gymnasium, "gym.spaces": gymnasium.spaces, "gym.spaces.box": gymnasium.spaces.box}
+    names = {
+        "gym": gymnasium,
+        "gym.spaces": gymnasium.spaces,
+        "gym.spaces.box": gymnasium.spaces.box,
+    }
     saved = {name: sys.modules.get(name) for name in names}
     sys.modules.update(names)
     try:
@@ -156,19 +186,21 @@ def _adapter(model_dim: int, task: Task, path: Path) -> Callable[[np.ndarray], n
         # Ant-v3's contact forces were all zeros under MuJoCo >= 2, so zeros stand in for them.
         pad = np.zeros(ANT_V3_OBS - ANT_STATE)
         return lambda obs: np.concatenate([obs[:ANT_STATE], pad])
-    raise UserError(f"policy {path} takes {model_dim}-dim observations, "
-                    f"task {task.name} has {task.obs_dim}")  # fmt: skip
+    raise UserError(
+        f"policy {path} takes {model_dim}-dim observations, task {task.name} has {task.obs_dim}"
+    )
 
 
 def _sb3_policy(
     path: Path, task: Task, deterministic: bool, vecnormalize: str | Path | None
 ) -> Policy:
     model = _load_model(path)
+    adapt = _adapter(int(np.prod(model.observation_space.shape)), task, path)
     act_dim = int(np.prod(model.action_space.shape))
     if act_dim != task.act_dim:
-        raise UserError(f"policy {path} outputs {act_dim}-dim actions, "
-                        f"task {task.name} has {task.act_dim}")  # fmt: skip
-    adapt = _adapter(int(np.prod(model.observation_space.shape)), task, path)
+        raise UserError(
+            f"policy {path} outputs {act_dim}-dim actions, task {task.name} has {task.act_dim}"
+        )
     beside = path.with_name(f"{path.stem}-vecnormalize.pkl")
     stats = Path(vecnormalize) if vecnormalize is not None else beside if beside.is_file() else None
     if stats is not None and not stats.is_file():

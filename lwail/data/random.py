@@ -12,6 +12,7 @@ from lwail.data.store import (
     make_episode,
     save_dataset,
 )
+from lwail.errors import UserError
 from lwail.tasks import Task
 
 D4RL_SIZE = 1_000_000
@@ -44,8 +45,15 @@ def collect_random(task: Task, size: int, seed: int, progress: bool = False) -> 
                 steps = t + 1 - start
                 terms = np.zeros(steps, dtype=bool)
                 terms[-1] = terminated
-                episodes.append(make_episode(observations, actions[start : t + 1], rewards,
-                                             terms, ~terms & (np.arange(steps) == steps - 1)))
+                episodes.append(
+                    make_episode(
+                        observations,
+                        actions[start : t + 1],
+                        rewards,
+                        terms,
+                        ~terms & (np.arange(steps) == steps - 1),
+                    )
+                )
                 bar.update(steps)
                 start = t + 1
                 if t < size - 1:
@@ -57,11 +65,18 @@ def collect_random(task: Task, size: int, seed: int, progress: bool = False) -> 
 
 def random_dataset(task: Task, size: int = D4RL_SIZE, seed: int = 0, progress: bool = False) -> str:
     """The id of a random dataset for `task` with `size` steps from `seed`, made if missing."""
+    if size < 1:
+        raise UserError(f"random dataset size must be at least 1, got {size}")
     dataset_id = random_dataset_id(task, size, seed)
     if dataset_id in local_dataset_ids():
         made = dataset_metadata(dataset_id).get("lwail", {})
         if made.get("kind") == "random" and (made.get("size"), made.get("seed")) == (size, seed):
             return dataset_id
+        # Someone put other data under this id (an import, say): never destroy it silently.
+        raise UserError(
+            f"dataset {dataset_id} exists but is not {size} random steps from seed {seed} "
+            f"(it holds: {made.get('kind', 'unknown data')}); delete it to regenerate"
+        )
     episodes = collect_random(task, size, seed, progress)
     returns = [ep.episode_return for ep in episodes]
     metadata = {
@@ -81,6 +96,5 @@ def random_dataset(task: Task, size: int = D4RL_SIZE, seed: int = 0, progress: b
         metadata,
         algorithm_name="uniform-random",
         description=f"{size} uniform-random-action steps of {task.env_id} (D4RL random-v2 recipe)",
-        overwrite=True,  # only reached when the id holds no matching random data
     )
     return dataset_id

@@ -56,8 +56,9 @@ class Episode:
         return float(np.sum(self.rewards))
 
 
-def make_episode(observations: Any, actions: Any, rewards: Any, terminations: Any,
-                 truncations: Any) -> Episode:
+def make_episode(
+    observations: Any, actions: Any, rewards: Any, terminations: Any, truncations: Any
+) -> Episode:
     """An Episode with the canonical dtypes (shapes are checked by `validate`)."""
     return Episode(
         observations=np.asarray(observations, dtype=np.float64),
@@ -91,8 +92,9 @@ def validate(episodes: Sequence[Episode], task: Task, source: str) -> None:
             raise UserError(f"{where}: {len(ep.observations)} observations for {steps} actions")
         for name in ("rewards", "terminations", "truncations"):
             if getattr(ep, name).shape != (steps,):
-                raise UserError(f"{where}: {name} have shape {getattr(ep, name).shape}, "
-                                f"expected ({steps},)")
+                raise UserError(
+                    f"{where}: {name} have shape {getattr(ep, name).shape}, expected ({steps},)"
+                )
         for name in ("observations", "actions", "rewards"):
             bad = ~np.isfinite(getattr(ep, name))
             if bad.any():
@@ -113,7 +115,8 @@ def _check_id(dataset_id: str) -> None:
         parse_dataset_id(dataset_id)
     except ValueError:
         raise UserError(
-            f"malformed dataset id {dataset_id!r}; use namespace/name-vN, e.g. lwail/hopper/expert-v0"
+            f"malformed dataset id {dataset_id!r}; use namespace/name-vN, "
+            "e.g. lwail/hopper/expert-v0"
         ) from None
 
 
@@ -154,8 +157,10 @@ def save_dataset(
     root = datasets_root()
     final = root / dataset_id
     if final.exists() and not overwrite:
-        raise UserError(f"dataset {dataset_id} already exists at {final}; choose another id "
-                        "or overwrite it (--overwrite)")
+        raise UserError(
+            f"dataset {dataset_id} already exists at {final}; choose another id "
+            "or overwrite it (--overwrite)"
+        )
 
     env = task.make_env()
     spec = env.unwrapped.spec  # the registered env and its kwargs, without our wrappers
@@ -222,6 +227,20 @@ def dataset_metadata(dataset_id: str) -> dict[str, Any]:
     return dict(minari.load_dataset(dataset_id).storage.metadata)
 
 
+@contextlib.contextmanager
+def _quiet_hub() -> Iterator[None]:
+    """Silence huggingface_hub's retry warnings: a failed download ends in our one-line error."""
+    import logging
+
+    logger = logging.getLogger("huggingface_hub")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def _open(dataset_id: str, task: Task) -> minari.MinariDataset:
     datasets_root()
     try:
@@ -232,7 +251,8 @@ def _open(dataset_id: str, task: Task) -> minari.MinariDataset:
         raise UserError(f"dataset {dataset_id} cannot be read: {e}") from None
     if not dataset_id.startswith(f"{LOCAL_NAMESPACE}/"):
         try:
-            minari.download_dataset(dataset_id)
+            with _quiet_hub():
+                minari.download_dataset(dataset_id)
             return minari.load_dataset(dataset_id)
         except Exception as e:  # offline, no huggingface_hub, unknown remote id, ...
             raise UserError(
@@ -240,9 +260,11 @@ def _open(dataset_id: str, task: Task) -> minari.MinariDataset:
                 f"author one locally instead: lwail data expert {task.name} --policy PATH"
             ) from None
     local = ", ".join(local_dataset_ids()) or "none"
-    raise UserError(f"unknown dataset {dataset_id}; local datasets: {local} "
-                    f"(make one with `lwail data random {task.name}` or "
-                    f"`lwail data expert {task.name} --policy PATH`)")
+    raise UserError(
+        f"unknown dataset {dataset_id}; local datasets: {local} "
+        f"(make one with `lwail data random {task.name}` or "
+        f"`lwail data expert {task.name} --policy PATH`)"
+    )
 
 
 def _flat(observations: Any, dataset_id: str) -> np.ndarray:
@@ -250,8 +272,10 @@ def _flat(observations: Any, dataset_id: str) -> np.ndarray:
     # entry is the (x, y, vx, vy) state that our maze2d tasks observe.
     if isinstance(observations, dict):
         if "observation" not in observations:
-            raise UserError(f"dataset {dataset_id}: dict observations without an 'observation' "
-                            f"entry (keys: {', '.join(observations)})")
+            raise UserError(
+                f"dataset {dataset_id}: dict observations without an 'observation' "
+                f"entry (keys: {', '.join(observations)})"
+            )
         observations = observations["observation"]
     return np.asarray(observations)
 
@@ -279,9 +303,12 @@ def load_episodes(dataset_id: str, task: Task) -> list[Episode]:
     except UserError:
         raise
     except KeyError as e:
-        raise UserError(f"dataset {dataset_id}: missing key in episode {len(episodes)} ({e})")
+        raise UserError(
+            f"dataset {dataset_id}: missing key in episode {len(episodes)} ({e})"
+        ) from None
     except Exception as e:
-        raise UserError(f"dataset {dataset_id}: episode {len(episodes)} cannot be read: {e}")
+        raise UserError(
+            f"dataset {dataset_id}: episode {len(episodes)} cannot be read: {e}"
+        ) from None
     validate(episodes, task, f"dataset {dataset_id}")
     return episodes
-

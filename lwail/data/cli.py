@@ -1,0 +1,129 @@
+"""`lwail data ...`: make, import and list datasets (registered into the main CLI)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from lwail.data.experts import record_expert
+from lwail.data.importers import import_file
+from lwail.data.random import D4RL_SIZE, random_dataset
+from lwail.data.store import dataset_metadata, datasets_root, local_dataset_ids
+from lwail.tasks import TASKS, get_task
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `data` command group; each leaf sets `func(args) -> int`."""
+    data = subparsers.add_parser("data", help="make, import and list datasets")
+    commands = data.add_subparsers(dest="data_command", required=True, metavar="COMMAND")
+    tasks = ", ".join(TASKS)
+
+    p = commands.add_parser("random", help="uniform-random-action data (D4RL random-v2 recipe)")
+    p.add_argument("task", metavar="TASK", help=tasks)
+    p.add_argument("--size", type=int, default=D4RL_SIZE, help="transitions (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="default: %(default)s")
+    p.set_defaults(func=_random)
+
+    p = commands.add_parser("expert", help="record expert episodes from a policy")
+    p.add_argument("task", metavar="TASK", help=tasks)
+    p.add_argument("--policy", required=True, help="SB3 .zip file, or 'waypoint' for maze2d")
+    p.add_argument(
+        "--vecnormalize", help="VecNormalize .pkl (default: <zip stem>-vecnormalize.pkl)"
+    )
+    p.add_argument("--episodes", type=int, default=10, help="default: %(default)s")
+    sampling = p.add_mutually_exclusive_group()
+    sampling.add_argument(
+        "--deterministic",
+        dest="deterministic",
+        action="store_true",
+        default=True,
+        help="the policy's mean action (default)",
+    )
+    sampling.add_argument(
+        "--stochastic",
+        dest="deterministic",
+        action="store_false",
+        help="sample the policy's actions",
+    )
+    p.add_argument("--seed", type=int, default=0, help="default: %(default)s")
+    p.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        help="Gaussian action noise std, in action bounds (default: %(default)s)",
+    )
+    p.add_argument("--id", dest="dataset_id", help="dataset id (default: lwail/TASK/expert-v0)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    p.set_defaults(func=_expert)
+
+    p = commands.add_parser("import", help="import a D4RL-style .hdf5 or .npz transition file")
+    p.add_argument("task", metavar="TASK", help=tasks)
+    p.add_argument("file", type=Path, metavar="FILE")
+    p.add_argument("--id", dest="dataset_id", help="dataset id (default: lwail/TASK/<stem>-v0)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    p.set_defaults(func=_import)
+
+    p = commands.add_parser("list", help="local datasets with their sizes and how they were made")
+    p.set_defaults(func=_list)
+
+
+def _random(args: argparse.Namespace) -> int:
+    task = get_task(args.task)
+    dataset_id = random_dataset(task, args.size, args.seed, progress=True)
+    print(f"{dataset_id}: {_summary(dataset_id)}")
+    return 0
+
+
+def _expert(args: argparse.Namespace) -> int:
+    task = get_task(args.task)
+    dataset_id, returns = record_expert(
+        task,
+        args.policy,
+        args.episodes,
+        args.deterministic,
+        args.seed,
+        args.dataset_id,
+        args.noise,
+        vecnormalize=args.vecnormalize,
+        overwrite=args.overwrite,
+        progress=True,
+    )
+    for i, ret in enumerate(returns):
+        print(f"episode {i}: return {ret:.1f} (normalized {task.normalized_score(ret):.1f})")
+    mean = float(np.mean(returns))
+    print(
+        f"mean return {mean:.1f} ± {np.std(returns):.1f} "
+        f"(normalized {task.normalized_score(mean):.1f}) -> {dataset_id}"
+    )
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    task = get_task(args.task)
+    dataset_id, _ = import_file(task, args.file, args.dataset_id, overwrite=args.overwrite)
+    print(f"{dataset_id}: {_summary(dataset_id)}")
+    return 0
+
+
+def _summary(dataset_id: str) -> str:
+    meta = dataset_metadata(dataset_id)
+    made = meta.get("lwail", {})
+    parts = [f"{meta['total_episodes']} episodes", f"{meta['total_steps']} steps"]
+    if "mean_return" in made:
+        parts.append(f"mean return {made['mean_return']:.1f}")
+        parts.append(f"normalized {made['normalized_score']:.1f}")
+    for key in ("kind", "policy", "seed", "deterministic"):
+        if key in made:
+            parts.append(f"{key} {made[key]}")
+    return ", ".join(parts)
+
+
+def _list(args: argparse.Namespace) -> int:
+    ids = local_dataset_ids()
+    if not ids:
+        print(f"no datasets under {datasets_root()}")
+    for dataset_id in ids:
+        print(f"{dataset_id}: {_summary(dataset_id)}")
+    return 0

@@ -1,0 +1,80 @@
+"""Shared fixtures: a private data and cache folder per test session, and a tiny expert set.
+
+Nothing here reads ../shared: the "expert" of the smoke tests is a fixed linear policy on the
+real Hopper-v5, recorded into a real Minari dataset. It is no expert; smoke runs only check that
+every phase of a method runs and writes what it should.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def private_data_home(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Point Minari and the lwail cache at a session folder, so tests never touch the user's."""
+    home = tmp_path_factory.mktemp("lwail-home")
+    saved = {k: os.environ.get(k) for k in ("MINARI_DATASETS_PATH", "LWAIL_CACHE")}
+    os.environ["MINARI_DATASETS_PATH"] = str(home / "minari")
+    os.environ["LWAIL_CACHE"] = str(home / "cache")
+    yield home
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
+def record_linear_policy(task_name: str, dataset_id: str, episodes: int = 3) -> str:
+    """Record a fixed linear policy's episodes on a real env as a Minari dataset."""
+    from lwail.data.store import local_dataset_ids, make_episode, save_dataset
+    from lwail.tasks import get_task
+
+    if dataset_id in local_dataset_ids():
+        return dataset_id
+    task = get_task(task_name)
+    env = task.make_env()
+    weights = np.random.default_rng(0).normal(0, 0.3, (task.act_dim, task.obs_dim))
+    recorded = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=i)
+        observations, actions, rewards = [obs], [], []
+        done = terminated = False
+        while not done:
+            action = np.clip(weights @ obs, -1, 1).astype(np.float32)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            observations.append(obs)
+            actions.append(action)
+            rewards.append(reward)
+            done = terminated or truncated or len(actions) >= 200
+        last = np.arange(len(actions)) == len(actions) - 1
+        recorded.append(
+            make_episode(observations, actions, rewards, last & terminated, last & ~terminated)
+        )
+    save_dataset(
+        dataset_id,
+        recorded,
+        task,
+        {"policy": "fixed linear (tests)", "episodes": episodes},
+        algorithm_name="linear-test-policy",
+        description="test fixture, not an expert",
+    )
+    return dataset_id
+
+
+@pytest.fixture(scope="session")
+def hopper_expert(private_data_home: Path) -> str:
+    return record_linear_policy("hopper", "lwail/hopper/expert-v0")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_thread() -> None:
+    """One torch thread: results then do not depend on the machine's core count, and two test
+    processes on a 2-core machine do not oversubscribe it."""
+    import torch
+
+    torch.set_num_threads(1)

@@ -1,0 +1,129 @@
+"""LWAIL end to end at smoke scale, its determinism, and the relabelling shortcut."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from lwail.buffer import ReplayBuffer
+from lwail.config import CriticConfig
+from lwail.encoders import Identity
+from lwail.methods import get_method, run_method
+from lwail.rewards import WassersteinReward
+
+CURVE_COLUMNS = {
+    "step",
+    "return",
+    "normalized_score",
+    "episode_length",
+    "pseudo_reward",
+    "pseudo_reward_raw",
+    "true_reward_per_step",
+}
+
+
+def smoke_run(tmp_path, name: str, **fields):
+    method = get_method("lwail")
+    config = method.config("smoke", task="hopper", seed=0, **fields)
+    out = run_method(method, config, tmp_path / name, progress=False)
+    return pd.read_csv(out / "curve.csv"), out
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory, hopper_expert):
+    return smoke_run(tmp_path_factory.mktemp("runs"), "first")
+
+
+def test_smoke_run_writes_its_curve_config_and_status(first_run):
+    curve, out = first_run
+    assert set(curve.columns) >= CURVE_COLUMNS
+    assert curve["step"].tolist() == [0, 500, 1000, 1500]
+    assert curve["pseudo_reward"].between(0, 1).all()
+    status = json.loads((out / "status.json").read_text())
+    assert status["status"] == "complete"
+    config = json.loads((out / "config.json").read_text())
+    assert config["method"] == "lwail"
+    assert config["config"]["critic"]["gp_coef"] == 10.0
+    assert config["config"]["scale"] == "smoke"
+    train = pd.read_csv(out / "train.csv")
+    assert "critic/loss" in train.columns and "td3/critic_loss" in train.columns
+    assert train["critic/updates"].max() == 3  # pretraining at 500, updates at 1000 and 1500
+
+
+def test_same_seed_gives_the_same_curve(tmp_path, first_run):
+    again, _ = smoke_run(tmp_path, "again")
+    pd.testing.assert_frame_equal(
+        first_run[0].drop(columns="wall_time_s"), again.drop(columns="wall_time_s")
+    )
+
+
+def test_lazy_relabelling_matches_relabelling_the_whole_buffer(tmp_path, first_run):
+    eager, _ = smoke_run(tmp_path, "eager", relabel="eager")
+    lazy = first_run[0]
+    columns = ["return", "normalized_score", "pseudo_reward"]
+    # Scoring 256 rows or the whole buffer rounds differently in the last bits, and 1000 TD3
+    # updates amplify that: equal to ~1e-3, where any real difference in the rewards shows as
+    # O(1) (the exact per-batch equality is tested below).
+    np.testing.assert_allclose(eager[columns], lazy[columns], rtol=1e-2, atol=1e-2)
+
+
+def make_reward(expert_shift: float = 1.0) -> tuple[WassersteinReward, ReplayBuffer]:
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    expert = rng.normal(expert_shift, 1.0, (100, 3)).astype(np.float32)
+    reward = WassersteinReward(
+        encoder=Identity(3),
+        config=CriticConfig(update_every=50, pretrain_steps=5, update_steps=5),
+        expert_obs=expert,
+        expert_next_obs=expert + 0.1,
+        learning_starts=50,
+        device="cpu",
+        generator=torch.Generator().manual_seed(0),
+    )
+    buffer = ReplayBuffer(3, 1, 200, "cpu")
+    for _ in range(100):
+        obs = rng.normal(0, 1, 3)
+        buffer.add(obs, np.zeros(1), 0.0, obs + 0.1, False, 0.0)
+    return reward, buffer
+
+
+def test_relabelling_changes_every_stored_reward():
+    reward, buffer = make_reward()
+    buffer.relabel(reward.pair_rewards)
+    before = buffer.learned_rewards[: buffer.size].clone()
+    assert reward.after_step(50, buffer)  # the pretraining update runs at learning_starts
+    buffer.relabel(reward.pair_rewards)
+    after = buffer.learned_rewards[: buffer.size]
+    assert torch.all(after != before)
+
+
+def test_sampled_rewards_equal_the_relabelled_ones():
+    reward, buffer = make_reward()
+    reward.after_step(50, buffer)
+    buffer.relabel(reward.pair_rewards)
+    eager = buffer.sample(64, torch.Generator().manual_seed(3), learned=True)
+    lazy = buffer.sample(64, torch.Generator().manual_seed(3))
+    torch.testing.assert_close(reward.batch_rewards(lazy), eager.rewards)
+
+
+def test_critic_schedule_updates_only_on_its_steps():
+    reward, buffer = make_reward()
+    ran = [step for step in range(1, 201) if reward.after_step(step, buffer)]
+    assert ran == [50, 100, 150, 200]
+
+
+def test_scales_change_budgets_not_the_algorithm():
+    method = get_method("lwail")
+    paper, quick = method.config("paper"), method.config("quick")
+    assert paper.total_steps == 1_000_000 and quick.total_steps < paper.total_steps
+    assert (
+        dataclasses.replace(
+            quick, total_steps=paper.total_steps, icvf_steps=paper.icvf_steps, scale="paper"
+        )
+        == paper
+    )
