@@ -7,6 +7,7 @@ them. Evaluations at step 0 and every `eval_every` steps.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import defaultdict
@@ -18,6 +19,7 @@ from tqdm import tqdm
 from lwail.buffer import ReplayBuffer
 from lwail.config import OffPolicyConfig
 from lwail.evaluation import evaluate
+from lwail.profiling import Stopwatch
 from lwail.rewards import RewardSource
 from lwail.runs import Run, TrainingDiverged, check_finite
 from lwail.tasks import get_task
@@ -31,8 +33,13 @@ def train_off_policy(
     reward: RewardSource,
     run: Run,
     progress: bool = True,
+    watch: Stopwatch | None = None,
 ) -> TD3:
-    """Train TD3 for `config.total_steps` env steps on `reward`; log into `run`."""
+    """Train TD3 for `config.total_steps` env steps on `reward`; log into `run`.
+
+    `watch` (benchmarks) times the loop's parts: env, act, reward, critic, relabel, td3.
+    """
+    watch = watch or Stopwatch()
     task = get_task(config.task)
     device = torch.device(config.device)
     torch.manual_seed(config.seed)
@@ -86,16 +93,19 @@ def train_off_policy(
     )
     last_eval_time, last_eval_step = time.time(), 0
     for step in range(1, config.total_steps + 1):
+        watch.step(step)
         if step <= config.start_steps:
             action = rng.uniform(low, high).astype(np.float32)
         else:
             noise = rng.normal(0.0, config.td3.exploration_noise * max_action, task.act_dim)
-            action = np.clip(policy(obs) + noise, low, high).astype(np.float32)
-        next_obs, env_reward, terminated, truncated, _ = env.step(action)
+            with watch("act"):
+                action = np.clip(policy(obs) + noise, low, high).astype(np.float32)
+        with watch("env"):
+            next_obs, env_reward, terminated, truncated, _ = env.step(action)
         if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
             raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
         learned = 0.0
-        if eager:
+        if eager:  # the straightforward path: score each transition as it is collected
             pair = [
                 torch.as_tensor(x, dtype=torch.float32, device=device)[None]
                 for x in (obs, next_obs)
@@ -109,24 +119,23 @@ def train_off_policy(
             episode_return = 0.0
             obs, _ = env.reset()
 
-        update_info = reward.after_step(step, buffer)
+        with watch("critic"):
+            update_info = reward.after_step(step, buffer)
         if update_info:
             check_finite(update_info, f"critic update at step {step}")
             run.log_train({"step": step, **update_info})
             if eager:
-                buffer.relabel(reward.pair_rewards)
+                with watch("relabel"):
+                    buffer.relabel(reward.pair_rewards)
 
         if step >= config.learning_starts:
-            batch = buffer.sample(config.td3.batch_size, generator, learned=eager)
-            if not eager:
-                batch = type(batch)(
-                    batch.obs,
-                    batch.actions,
-                    reward.batch_rewards(batch),
-                    batch.next_obs,
-                    batch.terminated,
-                )
-            for key, value in agent.update(batch).items():
+            with watch("reward"):
+                batch = buffer.sample(config.td3.batch_size, generator, learned=eager)
+                if not eager:
+                    batch = dataclasses.replace(batch, rewards=reward.batch_rewards(batch))
+            with watch("td3"):
+                info = agent.update(batch)
+            for key, value in info.items():
                 means[key].append(value)
             means["train/reward"].append(batch.rewards.mean().item())
 

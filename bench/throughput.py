@@ -1,0 +1,219 @@
+"""Throughput of LWAIL's whole training loop beside two peers, measured in one run.
+
+- `lwail`: the full loop on Hopper with the paper's hyperparameters (one TD3 update per env
+  step, critic updates every 4000 steps, pseudo-rewards), timed after the warm-up phases.
+- `sb3-td3`: Stable-Baselines3's TD3 with the same networks, batch and update ratio, on the
+  true reward.
+- `bare`: a plain PyTorch TD3 update loop (CleanRL style) on random data, no env: the
+  practical ceiling of this machine.
+
+Only ratios within one run mean anything: absolute rates drift 2x with machine load.
+Usage: python bench/throughput.py [--threads 1] [--steps 4000] [--out bench/results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from lwail.icvf import Phi, save_encoder  # noqa: E402
+from lwail.io import write_json, write_text  # noqa: E402
+from lwail.methods import get_method  # noqa: E402
+from lwail.nets import mlp  # noqa: E402
+from lwail.profiling import Stopwatch  # noqa: E402
+from lwail.rewards import WassersteinReward  # noqa: E402
+from lwail.runs import Run, git_commit  # noqa: E402
+from lwail.tasks import get_task  # noqa: E402
+from lwail.trainer import train_off_policy  # noqa: E402
+
+WARMUP = 10_000
+"""The paper's uniform-random phase; the critic has pretrained (step 4000) before it ends."""
+
+
+def lwail_loop(steps: int, workdir: Path) -> dict[str, float]:
+    """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times."""
+    from lwail.data.demos import expert_demonstrations
+    from lwail.data.random import random_dataset
+    from lwail.encoders import make_encoder
+
+    task = get_task("hopper")
+    # Speed does not depend on the encoder's training or the expert's quality: a fresh phi of
+    # the paper's shape and a small random dataset standing in as "expert" pairs.
+    encoder_path = workdir / "phi.pt"
+    save_encoder(Phi(task.obs_dim), encoder_path, {"purpose": "benchmark"})
+    expert_id = random_dataset(task, size=2000, seed=1)
+    method = get_method("lwail")
+    config = method.config(
+        "paper",
+        task="hopper",
+        total_steps=WARMUP + steps,
+        eval_every=10 * (WARMUP + steps),
+        eval_episodes=1,
+        encoder=str(encoder_path),
+        expert_dataset=expert_id,
+    )
+    demos = expert_demonstrations(task, expert_id)
+    reward = WassersteinReward(
+        encoder=make_encoder(
+            config.encoder,
+            task,
+            icvf_steps=0,
+            random_dataset_size=0,
+            icvf_config=config.icvf,
+        ),
+        config=config.critic,
+        expert_obs=demos.observations,
+        expert_next_obs=demos.next_observations,
+        learning_starts=config.learning_starts,
+        device="cpu",
+        generator=torch.Generator().manual_seed(1),
+    )
+    watch = Stopwatch(enabled=True, start_at=WARMUP + 1)
+    run = Run(workdir / "run", "lwail", {}, force=True)
+    train_off_policy(config, reward, run, progress=False, watch=watch)
+    rate = watch.steps / watch.elapsed
+    sections = {k: v / watch.steps * 1e3 for k, v in watch.totals.items()}
+    sections["other"] = watch.elapsed / watch.steps * 1e3 - sum(sections.values())
+    return {"steps_per_s": rate, "ms_per_step": {k: round(v, 3) for k, v in sections.items()}}
+
+
+def sb3_td3(steps: int) -> dict[str, float]:
+    """SB3 TD3, same nets/batch/update ratio, timed over the last `steps` env steps."""
+    import gymnasium as gym
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    class Clock(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.start = 0.0
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps == WARMUP:
+                self.start = time.perf_counter()
+            return True
+
+    env = gym.make("Hopper-v5")
+    model = TD3(
+        "MlpPolicy",
+        env,
+        learning_rate=3e-4,
+        buffer_size=WARMUP + steps,
+        learning_starts=4000,
+        batch_size=256,
+        train_freq=1,
+        gradient_steps=1,
+        policy_delay=2,
+        action_noise=NormalActionNoise(np.zeros(3), 0.1 * np.ones(3)),
+        policy_kwargs={"net_arch": [256, 256]},
+        device="cpu",
+        seed=0,
+    )
+    clock = Clock()
+    model.learn(total_timesteps=WARMUP + steps, callback=clock)
+    return {"steps_per_s": steps / (time.perf_counter() - clock.start)}
+
+
+def bare_updates(updates: int, obs_dim: int = 11, act_dim: int = 3) -> dict[str, float]:
+    """A plain TD3 update loop on random data, as CleanRL writes it: the ceiling."""
+    gen = torch.Generator().manual_seed(0)
+    size = 100_000
+    obs, next_obs = torch.randn(size, obs_dim, generator=gen), torch.randn(size, obs_dim)
+    actions, rewards = torch.rand(size, act_dim) * 2 - 1, torch.randn(size)
+    dones = torch.zeros(size)
+    actor = mlp(obs_dim, (256, 256), act_dim)
+    q1, q2 = mlp(obs_dim + act_dim, (256, 256), 1), mlp(obs_dim + act_dim, (256, 256), 1)
+    actor_t, q1_t, q2_t = copy.deepcopy(actor), copy.deepcopy(q1), copy.deepcopy(q2)
+    q_opt = torch.optim.Adam([*q1.parameters(), *q2.parameters()], lr=1e-3)
+    actor_opt = torch.optim.Adam(actor.parameters(), lr=3e-4)
+
+    def step(i: int) -> None:
+        idx = torch.randint(0, size, (256,), generator=gen)
+        s, a, r, s2, d = obs[idx], actions[idx], rewards[idx], next_obs[idx], dones[idx]
+        with torch.no_grad():
+            noise = (torch.randn_like(a) * 0.2).clamp(-0.5, 0.5)
+            a2 = (torch.tanh(actor_t(s2)) + noise).clamp(-1, 1)
+            x2 = torch.cat([s2, a2], 1)
+            target = r + 0.99 * (1 - d) * torch.min(q1_t(x2), q2_t(x2)).squeeze(-1)
+        x = torch.cat([s, a], 1)
+        loss = F.mse_loss(q1(x).squeeze(-1), target) + F.mse_loss(q2(x).squeeze(-1), target)
+        q_opt.zero_grad()
+        loss.backward()
+        q_opt.step()
+        if i % 2 == 0:
+            actor_loss = -q1(torch.cat([s, torch.tanh(actor(s))], 1)).mean()
+            actor_opt.zero_grad()
+            actor_loss.backward()
+            actor_opt.step()
+            with torch.no_grad():
+                for net, net_t in ((actor, actor_t), (q1, q1_t), (q2, q2_t)):
+                    for p, p_t in zip(net.parameters(), net_t.parameters(), strict=True):
+                        p_t.mul_(0.995).add_(p, alpha=0.005)
+
+    for i in range(200):
+        step(i)
+    start = time.perf_counter()
+    for i in range(updates):
+        step(i)
+    return {"updates_per_s": updates / (time.perf_counter() - start)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--steps", type=int, default=4000, help="measured env steps per loop")
+    parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ.setdefault("MINARI_DATASETS_PATH", str(Path(tmp) / "minari"))
+        os.environ.setdefault("LWAIL_CACHE", str(Path(tmp) / "cache"))
+        print(f"bench: {args.steps} measured steps each, {args.threads} thread(s)", flush=True)
+        bare = bare_updates(args.steps)
+        print(f"bare TD3 update loop: {bare['updates_per_s']:.1f} updates/s", flush=True)
+        sb3 = sb3_td3(args.steps)
+        print(f"SB3 TD3:              {sb3['steps_per_s']:.1f} env steps/s", flush=True)
+        lwail = lwail_loop(args.steps, Path(tmp))
+        print(f"LWAIL loop:           {lwail['steps_per_s']:.1f} env steps/s", flush=True)
+    result = {
+        "threads": args.threads,
+        "measured_steps": args.steps,
+        "lwail_steps_per_s": round(lwail["steps_per_s"], 1),
+        "sb3_td3_steps_per_s": round(sb3["steps_per_s"], 1),
+        "bare_updates_per_s": round(bare["updates_per_s"], 1),
+        "lwail_over_sb3": round(lwail["steps_per_s"] / sb3["steps_per_s"], 3),
+        "lwail_over_bare": round(lwail["steps_per_s"] / bare["updates_per_s"], 3),
+        "lwail_ms_per_step": lwail["ms_per_step"],
+        "machine": {"host": platform.node(), "cpus": os.cpu_count(), "torch": torch.__version__},
+        "commit": git_commit(),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    lines = [
+        f"LWAIL / SB3 TD3: {result['lwail_over_sb3']:.2f}x (target >= 1.2)",
+        f"LWAIL / bare loop: {result['lwail_over_bare']:.2f} (target >= 0.85)",
+        "LWAIL ms per step: "
+        + ", ".join(f"{k} {v:.2f}" for k, v in sorted(lwail["ms_per_step"].items())),
+    ]
+    print("\n".join(lines))
+    out = Path(args.out)
+    write_json(out / f"throughput-{args.threads}thread.json", result)
+    write_text(out / f"throughput-{args.threads}thread.txt", "\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
