@@ -160,6 +160,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_budget_options(parser: argparse.ArgumentParser) -> None:
+    """--seed, --scale, --steps, --device: what every training command takes."""
+    parser.add_argument("--seed", type=seed, default=0)
+    parser.add_argument("--scale", default="paper", help="paper | quick | smoke")
+    parser.add_argument("--steps", type=positive_int, help="steps, overriding the scale's")
+    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+
+
 def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--set",
@@ -239,11 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     train = commands.add_parser("train", help="train one method on one task and seed")
     train.add_argument("method")
     train.add_argument("--task", default="hopper")
-    train.add_argument("--seed", type=seed, default=0)
-    train.add_argument("--scale", default="paper", help="paper | quick | smoke")
-    train.add_argument("--steps", type=positive_int, help="env steps, overriding the scale's")
+    add_budget_options(train)
     train.add_argument("--out", help="the run folder (default results/SCALE/METHOD/TASK/seedN)")
-    train.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     train.add_argument("--encoder", help="auto | none | PATH to a saved phi (LWAIL variants)")
     train.add_argument("--expert-dataset", help="Minari dataset id of the expert data")
     train.add_argument("--trajectories", type=trajectories, default=1, help="N or all")
@@ -257,12 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     expert_train = expert.add_parser("train", help="train a TD3 expert on the true reward")
     expert_train.add_argument("task")
-    expert_train.add_argument("--seed", type=seed, default=0)
-    expert_train.add_argument("--scale", default="paper", help="paper | quick | smoke")
-    expert_train.add_argument(
-        "--steps", type=positive_int, help="env steps, overriding the scale's"
-    )
-    expert_train.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    add_budget_options(expert_train)
     expert_train.add_argument("--out", help="policy file (default .cache/experts/TASK-td3.pt)")
     add_common(expert_train)
     expert_train.set_defaults(func=cmd_expert_train)
@@ -272,11 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     icvf_train = icvf.add_parser("train", help="train phi on the task's random dataset")
     icvf_train.add_argument("task")
-    icvf_train.add_argument("--scale", default="paper")
-    icvf_train.add_argument("--steps", type=positive_int)
+    add_budget_options(icvf_train)
     icvf_train.add_argument("--dataset-size", type=positive_int)
-    icvf_train.add_argument("--seed", type=seed, default=0)
-    icvf_train.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     icvf_train.add_argument("--out", help="where to save phi (default: the cache `auto` reads)")
     icvf_train.add_argument("--force", action="store_true")
     icvf_train.set_defaults(func=cmd_icvf_train)

@@ -35,26 +35,21 @@ def check_finite(info: dict[str, float], where: str) -> None:
             raise TrainingDiverged(f"{key} became {value} at {where}")
 
 
+def _git(*args: str) -> str:
+    out = subprocess.run(
+        ["git", *args], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=5
+    )
+    return out.stdout.strip()
+
+
 def git_commit() -> str:
+    """The project's short commit, '-dirty' if tracked files changed; 'unknown' outside git."""
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            cwd=PROJECT_ROOT,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=PROJECT_ROOT,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
+        commit = _git("rev-parse", "--short", "HEAD")
+        dirty = _git("status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    commit = out.stdout.strip() or "unknown"
-    return commit + ("-dirty" if dirty.stdout.strip() else "")
+    return (commit or "unknown") + ("-dirty" if dirty else "")
 
 
 def machine() -> dict[str, Any]:
