@@ -103,6 +103,16 @@ SCALES: dict[str, dict[str, Any]] = {
         "critic.pretrain_steps": 20,
         "icvf_steps": 100,
         "random_dataset_size": 3000,
+        "critic_starts": 500,
+        "ppo.n_envs": 2,
+        "ppo.rollout_steps": 250,
+        "ppo.batch_size": 50,
+        "ppo.n_epochs": 2,
+        "demo_batch_size": 32,
+        "gen_replay_buffer_capacity": 250,
+        "n_disc_updates_per_round": 2,
+        "batch_size": 16,
+        "log_every": 100,
     },
 }
 

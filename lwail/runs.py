@@ -102,6 +102,13 @@ class Run:
         self.curve: list[dict[str, Any]] = []
         self.train: list[dict[str, Any]] = []
 
+    def record_config(self, config: dict[str, Any]) -> None:
+        """Replace the config to record, before `begin`: for methods that resolve defaults at
+        run time (imitation's tuned values for the task)."""
+        if self.started:
+            raise RuntimeError("record_config must come before begin")
+        self.config = config
+
     def begin(self) -> None:
         """Create the folder, clear a previous attempt's curve, write config and status."""
         self.out.mkdir(parents=True, exist_ok=True)

@@ -9,17 +9,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from collections import defaultdict
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from lwail.buffer import ReplayBuffer
 from lwail.config import OffPolicyConfig
 from lwail.evaluation import evaluate
 from lwail.profiling import Stopwatch
+from lwail.progress import Progress
 from lwail.rewards import RewardSource
 from lwail.runs import Run, TrainingDiverged, check_finite
 from lwail.tasks import get_task
@@ -84,14 +83,7 @@ def train_off_policy(
     means: dict[str, list[float]] = defaultdict(list)
     obs, _ = env.reset(seed=config.seed)
     episode_return, episode_returns = 0.0, []
-    bar = tqdm(
-        total=config.total_steps,
-        desc=f"{task.name} s{config.seed}",
-        disable=not progress,
-        mininterval=2.0,
-        unit="step",
-    )
-    last_eval_time, last_eval_step = time.time(), 0
+    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
     for step in range(1, config.total_steps + 1):
         watch.step(step)
         if step <= config.start_steps:
@@ -148,20 +140,11 @@ def train_off_policy(
             means.clear()
             episode_returns.clear()
 
-        bar.update(1)
         if step % config.eval_every == 0 or step == config.total_steps:
             stats = evaluation(step)
-            now = time.time()
-            rate = (step - last_eval_step) / max(now - last_eval_time, 1e-9)
-            last_eval_time, last_eval_step = now, step
-            eta = (config.total_steps - step) / rate
-            pseudo = f" | pseudo {stats['pseudo_reward']:.3f}" if "pseudo_reward" in stats else ""
-            bar.write(
-                f"step {step}/{config.total_steps} | return {stats['return']:.1f} "
-                f"| score {stats['normalized_score']:.1f}{pseudo} | {rate:.0f} steps/s "
-                f"| ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}"
-            )
-            bar.set_postfix(score=f"{stats['normalized_score']:.1f}")
+            bar.evaluated(step, stats)
+        elif step % 100 == 0:
+            bar.advance_to(step)
     bar.close()
     run.finish(
         final_return=stats["return"],

@@ -1,0 +1,244 @@
+"""What the library-backed baselines share: the evaluation protocol and its logging, the train
+log fed from SB3/imitation loggers, and SB3's PPO as a generator (config, venv, eval callback).
+
+Every method evaluates with `lwail.evaluation.evaluate` on its own env (first reset seeded
+seed + 100, deterministic actions), so all curves have the same columns and meaning.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any, Literal
+
+import gymnasium as gym
+from imitation.data.wrappers import RolloutInfoWrapper
+from imitation.policies.base import NormalizeFeaturesExtractor
+from imitation.util import networks
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import KVWriter
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from torch import nn
+
+from lwail.config import RunConfig
+from lwail.errors import UserError
+from lwail.evaluation import PairScorer, evaluate
+from lwail.progress import Progress
+from lwail.runs import Run, check_finite
+from lwail.tasks import Task
+
+Activation = Literal["tanh", "relu"]
+ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+class Evaluations:
+    """The run's evaluations: evaluate, NaN-check, log the curve row, report progress."""
+
+    def __init__(
+        self,
+        config: RunConfig,
+        task: Task,
+        run: Run,
+        progress: Progress,
+        scorer: PairScorer | None = None,
+    ) -> None:
+        self.config, self.task, self.run, self.progress = config, task, run, progress
+        self.scorer = scorer
+        self.env = task.make_env()
+        self.last: tuple[int, dict[str, float]] | None = None
+
+    def __call__(self, step: int, policy: Callable[[Any], Any]) -> dict[str, float]:
+        stats = evaluate(
+            policy,
+            self.env,
+            self.task,
+            self.config.eval_episodes,
+            seed=self.config.seed + 100,
+            scorer=self.scorer,
+        )
+        check_finite(stats, f"evaluation at step {step}")
+        self.run.log_eval({"step": step, **stats})
+        self.progress.evaluated(step, stats)
+        self.last = (step, stats)
+        return stats
+
+    def sb3(self, step: int, policy: BasePolicy) -> dict[str, float]:
+        """Evaluate an SB3 policy's deterministic actions; its train/eval mode is restored after
+        (BC's RunningNorm would otherwise stop updating once `predict` set eval mode)."""
+        with networks.evaluating(policy):
+            return self(step, lambda obs: policy.predict(obs, deterministic=True)[0])
+
+    def finish(self) -> None:
+        """End the run with the last evaluation as its result, at the true step count."""
+        assert self.last is not None, "no evaluation ran"
+        step, stats = self.last
+        self.progress.close()
+        self.run.finish(
+            final_return=stats["return"],
+            final_normalized_score=stats["normalized_score"],
+            steps=step,
+        )
+
+
+class TrainLog(KVWriter):
+    """An SB3/imitation logger output: each dump's numbers become a train.csv row at the step
+    `step()` gives (keys as the library names them, imitation's 'mean/' prefix dropped), after
+    checking that every loss in it is finite."""
+
+    def __init__(self, run: Run, step: Callable[[], int], where: str) -> None:
+        self.run, self.step, self.where = run, step, where
+
+    def write(self, key_values: dict[str, Any], key_excluded: Any, step: int = 0) -> None:
+        row = {
+            key.removeprefix("mean/"): float(value)
+            for key, value in key_values.items()
+            if isinstance(value, numbers.Real) and not isinstance(value, bool)
+        }
+        if not row:
+            return
+        at = self.step()
+        check_finite({k: v for k, v in row.items() if "loss" in k}, f"{self.where} at step {at}")
+        self.run.log_train({"step": at, **row})
+
+    def close(self) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """SB3's PPO as a generator. A None field takes the method's source value when the run
+    starts (imitation's tuned file for GAIL/AIRL); the resolved values are saved with the run."""
+
+    n_envs: int | None = None
+    """Envs in the (in-process) VecEnv; imitation's benchmarks: 8 (its environment ingredient's
+    num_vec)."""
+    rollout_steps: int | None = None
+    """Env steps per rollout over all envs (imitation's `rl.batch_size`); n_steps per env is
+    rollout_steps // n_envs. One generator round of GAIL/AIRL is one rollout."""
+    batch_size: int | None = None
+    """PPO minibatch size."""
+    n_epochs: int | None = None
+    learning_rate: float | None = None
+    gamma: float | None = None
+    gae_lambda: float | None = None
+    clip_range: float | None = None
+    ent_coef: float | None = None
+    vf_coef: float | None = None
+    max_grad_norm: float | None = None
+    net_arch: tuple[int, ...] | None = None
+    """Hidden sizes of the policy and of the value net (separate nets)."""
+    activation: Activation | None = None
+    normalize_obs: bool | None = None
+    """Normalize observations with imitation's NormalizeFeaturesExtractor(RunningNorm)."""
+
+    @property
+    def n_steps(self) -> int:
+        assert self.rollout_steps is not None and self.n_envs is not None
+        return self.rollout_steps // self.n_envs
+
+
+SB3_PPO = PPOConfig(
+    n_envs=1,
+    rollout_steps=2048,
+    batch_size=64,
+    n_epochs=10,
+    learning_rate=3e-4,
+    gamma=0.99,
+    gae_lambda=0.95,
+    clip_range=0.2,
+    ent_coef=0.0,
+    vf_coef=0.5,
+    max_grad_norm=0.5,
+    net_arch=(64, 64),
+    activation="tanh",
+    normalize_obs=False,
+)
+"""SB3 2.9's PPO defaults ('MlpPolicy': 64-64 tanh), on one env and raw observations."""
+
+
+def check_ppo(ppo: PPOConfig, total_steps: int) -> None:
+    """Refuse an unresolved or unrunnable PPO config, before the run starts."""
+    missing = [f.name for f in fields(ppo) if getattr(ppo, f.name) is None]
+    if missing:
+        raise UserError(f"ppo fields without a value: {', '.join(missing)}")
+    assert ppo.rollout_steps is not None and ppo.n_envs is not None
+    if ppo.n_envs <= 0 or ppo.rollout_steps % ppo.n_envs != 0:
+        raise UserError(f"ppo.n_envs={ppo.n_envs} must divide ppo.rollout_steps evenly")
+    if ppo.rollout_steps > total_steps:
+        raise UserError(
+            f"total_steps={total_steps} is less than one PPO rollout ({ppo.rollout_steps} steps)"
+        )
+
+
+def policy_kwargs(
+    net_arch: tuple[int, ...], activation: Activation, normalize_obs: bool
+) -> dict[str, Any]:
+    """ActorCriticPolicy keywords; (32, 32) tanh is imitation's FeedForward32Policy."""
+    kwargs: dict[str, Any] = {
+        "net_arch": {"pi": list(net_arch), "vf": list(net_arch)},
+        "activation_fn": ACTIVATIONS[activation],
+    }
+    if normalize_obs:
+        kwargs["features_extractor_class"] = NormalizeFeaturesExtractor
+        kwargs["features_extractor_kwargs"] = {"normalize_class": networks.RunningNorm}
+    return kwargs
+
+
+def make_venv(task: Task, n_envs: int, seed: int) -> DummyVecEnv:
+    """`n_envs` copies of the task as imitation's `make_vec_env` wraps them (Monitor, then
+    RolloutInfoWrapper), in one process; env i's first reset is seeded seed + i."""
+
+    def make() -> gym.Env:
+        return RolloutInfoWrapper(Monitor(task.make_env()))
+
+    venv = DummyVecEnv([make] * n_envs)
+    venv.seed(seed)
+    return venv
+
+
+def make_ppo(ppo: PPOConfig, venv: VecEnv, seed: int, device: str) -> PPO:
+    assert ppo.net_arch is not None and ppo.activation is not None
+    return PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=ppo.n_steps,
+        batch_size=ppo.batch_size,
+        n_epochs=ppo.n_epochs,
+        learning_rate=ppo.learning_rate,
+        gamma=ppo.gamma,
+        gae_lambda=ppo.gae_lambda,
+        clip_range=ppo.clip_range,
+        ent_coef=ppo.ent_coef,
+        vf_coef=ppo.vf_coef,
+        max_grad_norm=ppo.max_grad_norm,
+        policy_kwargs=policy_kwargs(ppo.net_arch, ppo.activation, bool(ppo.normalize_obs)),
+        seed=seed,
+        device=device,
+        verbose=0,
+    )
+
+
+class EvaluateOnRollouts(BaseCallback):
+    """Evaluate the PPO policy at the start of the first rollout at or after each multiple of
+    `every` env steps. There `model.num_timesteps` steps have been collected and learned from,
+    and that true count is the curve row's step. The evaluation after the last update is the
+    caller's (no rollout starts after it)."""
+
+    def __init__(self, evaluations: Evaluations, every: int) -> None:
+        super().__init__()
+        self.evaluations, self.every = evaluations, every
+        self.next_step = 0
+
+    def _on_rollout_start(self) -> None:
+        step = self.model.num_timesteps
+        self.evaluations.progress.advance_to(step)
+        if step >= self.next_step:
+            self.evaluations.sb3(step, self.model.policy)
+            self.next_step = (step // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        return True

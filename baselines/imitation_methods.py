@@ -1,0 +1,534 @@
+"""BC, GAIL and AIRL from the `imitation` library (B.4), and GAIL on frozen ICVF embeddings
+(Table 8), adapted to this project's runs: same expert trajectory, evaluation and run folder.
+
+Hyperparameters: imitation's tuned benchmark values for the task, read when the run starts
+from the files imitation 1.0.1 ships, `imitation/scripts/config/tuned_hps/
+{bc,gail,airl}_seals_{hopper,half_cheetah,walker,ant}_best_hp_eval.json` (its benchmarks, on
+the seals versions of the tasks). Tasks it has no file for (maze2d) take the defaults of
+imitation's own training scripts (`SCRIPT_DEFAULTS`). A config field left None takes that
+value; a field set (a scale, `--set`) wins; the resolved config is what the run saves, with
+`hyperparameters_from` naming the file.
+
+GAIL and AIRL: SB3's PPO generator, reward nets with RunningNorm input normalization
+(`BasicRewardNet`, `BasicShapedRewardNet`, imitation's default sizes), wrapped in
+`NormalizedRewardNet(RunningNorm)` as imitation's reward ingredient does (AIRL's generator
+sees the normalized reward; GAIL's -log(1 - D) does not pass through it). Discriminator:
+imitation's default Adam, lr 1e-3. `allow_variable_horizon=True`: Hopper, Walker2d and Ant end
+an episode when the robot falls, so episode lengths differ; imitation refuses that unless told.
+One generator round is one PPO rollout followed by `n_disc_updates_per_round` discriminator
+steps; training runs floor(total_steps / rollout_steps) rounds, and the curve's last step is
+the true env step count.
+
+BC: one step is one gradient batch. It trains total_steps batches (imitation's tuned files
+ask for 20 epochs, ~300 batches on one 1000-step trajectory; we run the budget's batches and
+the curve shows every stage) and evaluates every eval_every batches.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import imitation
+import numpy as np
+import torch
+from imitation.algorithms import bc
+from imitation.algorithms.adversarial.airl import AIRL
+from imitation.algorithms.adversarial.common import AdversarialTrainer
+from imitation.algorithms.adversarial.gail import GAIL
+from imitation.data import rollout, types
+from imitation.rewards.reward_nets import (
+    BasicRewardNet,
+    BasicShapedRewardNet,
+    NormalizedRewardNet,
+    RewardNet,
+)
+from imitation.util import logger as imit_logger
+from imitation.util import networks
+from stable_baselines3.common import logger as sb3_logger
+from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.policies import ActorCriticPolicy
+from torch import Tensor, nn
+from torch.utils.data import DataLoader, RandomSampler
+
+from baselines.common import (
+    Activation,
+    EvaluateOnRollouts,
+    Evaluations,
+    PPOConfig,
+    TrainLog,
+    check_ppo,
+    make_ppo,
+    make_venv,
+    policy_kwargs,
+)
+from lwail.config import RunConfig, to_dict, with_overrides
+from lwail.data.demos import expert_dataset_id, select_trajectories
+from lwail.data.store import load_episodes
+from lwail.encoders import embed, make_encoder
+from lwail.errors import UserError
+from lwail.icvf import ICVFConfig
+from lwail.methods import Method, register
+from lwail.progress import Progress
+from lwail.runs import Run
+from lwail.tasks import Task, get_task
+
+TUNED_DIR = Path(imitation.__file__).parent / "scripts" / "config" / "tuned_hps"
+SEALS_NAMES = {
+    "Hopper-v5": "hopper",
+    "HalfCheetah-v5": "half_cheetah",
+    "Walker2d-v5": "walker",
+    "Ant-v5": "ant",
+}
+"""Our env -> the seals task whose tuned file it takes (seals/X-v1 is X with a fixed horizon)."""
+
+_SCRIPT_POLICY = {"net_arch": (32, 32), "activation": "tanh", "normalize_obs": False}
+SCRIPT_DEFAULTS: dict[str, dict[str, Any]] = {
+    "bc": {"batch_size": 32, "l2_weight": 3e-5, "lr": 4e-4, **_SCRIPT_POLICY},
+    "adversarial": {
+        "demo_batch_size": 1024,
+        "n_disc_updates_per_round": 4,
+        "gen_replay_buffer_capacity": 2048,
+        "normalize_reward": True,
+        **{
+            f"ppo.{key}": value
+            for key, value in {
+                "n_envs": 8,
+                "rollout_steps": 2048,
+                "batch_size": 64,
+                "n_epochs": 10,
+                "learning_rate": 3e-4,
+                "gamma": 0.99,
+                "gae_lambda": 0.95,
+                "clip_range": 0.2,
+                "ent_coef": 0.0,
+                "vf_coef": 0.5,
+                "max_grad_norm": 0.5,
+                **_SCRIPT_POLICY,
+            }.items()
+        },
+    },
+}
+"""imitation 1.0.1's script defaults: scripts/ingredients/bc.py (batch 32, l2 3e-5, Adam 4e-4);
+scripts/config/train_adversarial.py (demo batch 1024, 4 disc updates, replay capacity = rollout);
+scripts/ingredients/rl.py (PPO, rollout 2048, lr 3e-4, batch 64, 10 epochs, ent 0; the rest SB3's
+defaults); scripts/ingredients/policy.py (FeedForward32Policy: 32-32 tanh, no normalization);
+scripts/ingredients/reward.py (output RunningNorm); scripts/ingredients/environment.py (8 envs)."""
+
+_PPO_KEYS = (
+    "batch_size",
+    "n_epochs",
+    "learning_rate",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+)
+
+
+@dataclass(frozen=True)
+class BCConfig(RunConfig):
+    """BC (imitation's `bc.BC`). None: imitation's tuned value for the task (module doc)."""
+
+    batch_size: int | None = None
+    """Expert pairs per gradient batch (hopper's file: 64)."""
+    lr: float | None = None
+    """Adam learning rate (hopper's file: 7.17e-4)."""
+    l2_weight: float | None = None
+    """L2 penalty on the policy's weights (hopper's file: 1.36e-6)."""
+    ent_weight: float = 1e-3
+    """Entropy bonus weight: `bc.BC`'s default (no tuned file sets it)."""
+    net_arch: tuple[int, ...] | None = None
+    """Policy hidden sizes (every tuned file: FeedForward32Policy, 32-32)."""
+    activation: Activation | None = None
+    normalize_obs: bool | None = None
+    """NormalizeFeaturesExtractor(RunningNorm) on the policy's input (every tuned file)."""
+    log_every: int = 500
+    """Batches between BC's loss logs (imitation's `log_interval`)."""
+
+
+@dataclass(frozen=True)
+class AdversarialConfig(RunConfig):
+    """GAIL or AIRL (imitation's). None: imitation's tuned value for the task (module doc)."""
+
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """The generator (hopper's GAIL file: 8 envs x 512 steps, minibatch 512, 20 epochs, lr
+    4.4e-5, gamma 0.995, GAE 0.98, clip 0.1, 64-64 ReLU, normalized observations)."""
+    demo_batch_size: int | None = None
+    """Expert samples per discriminator step (as many generator samples join them). Larger
+    than the expert set (one trajectory vs a tuned 2048 or 8192): drawn with replacement."""
+    gen_replay_buffer_capacity: int | None = None
+    """Generator transitions the discriminator samples from (the latest ones)."""
+    n_disc_updates_per_round: int | None = None
+    normalize_reward: bool | None = None
+    """Wrap the reward net in NormalizedRewardNet(RunningNorm) (every tuned file)."""
+
+
+@dataclass(frozen=True)
+class GAILICVFConfig(AdversarialConfig):
+    """GAIL whose discriminator sees frozen ICVF embeddings of s and s' (Table 8); GAIL's tuned
+    values; the encoder as LWAIL's."""
+
+    encoder: str = "auto"
+    """'auto': the task's ICVF phi (as LWAIL's); 'none': raw states; or a saved phi's path."""
+    icvf: ICVFConfig = field(default_factory=ICVFConfig)
+    icvf_steps: int = 300_000
+    """ICVF gradient steps when 'auto' has to train one (LWAIL's default)."""
+    random_dataset_size: int = 1_000_000
+
+
+# --- hyperparameters ---------------------------------------------------------------------------
+
+
+def _policy_fields(policy: dict[str, Any], source: str) -> dict[str, Any]:
+    """A tuned file's policy section as (net_arch, activation, normalize_obs)."""
+    cls = policy["policy_cls"]
+    name = cls if isinstance(cls, str) else cls["py/type"].rsplit(".", 1)[-1]
+    kwargs = policy.get("policy_kwargs", {})
+    if name == "FeedForward32Policy":
+        arch, activation = [32, 32], "tanh"
+    elif name == "MlpPolicy":
+        spec = kwargs.get("net_arch", [{"pi": [64, 64], "vf": [64, 64]}])
+        arch = spec[0]["pi"] if isinstance(spec[0], dict) else spec
+        if isinstance(spec[0], dict) and spec[0]["vf"] != arch:
+            raise ValueError(f"{source}: policy and value nets differ in size")
+        fn = kwargs.get("activation_fn", {"py/type": "torch.nn.Tanh"})["py/type"]
+        activation = {"ReLU": "relu", "Tanh": "tanh"}[fn.rsplit(".", 1)[-1]]
+    else:
+        raise ValueError(f"{source}: unexpected policy class {name}")
+    extractor = kwargs.get("features_extractor_class", {}).get("py/type", "")
+    return {
+        "net_arch": tuple(arch),
+        "activation": activation,
+        "normalize_obs": extractor.endswith("NormalizeFeaturesExtractor"),
+    }
+
+
+def tuned_hyperparameters(algorithm: str, task: Task) -> tuple[dict[str, Any], str]:
+    """imitation's values of `algorithm` ('bc', 'gail', 'airl') for `task`, keyed by our config
+    fields (dotted for `ppo`), and where they come from."""
+    group = "bc" if algorithm == "bc" else "adversarial"
+    seals = SEALS_NAMES.get(task.env_id)
+    if seals is None:
+        return SCRIPT_DEFAULTS[group], "imitation 1.0.1 script defaults (no tuned file)"
+    path = TUNED_DIR / f"{algorithm}_seals_{seals}_best_hp_eval.json"
+    source = f"imitation 1.0.1 scripts/config/tuned_hps/{path.name}"
+    data = json.loads(path.read_text())
+    policy = _policy_fields(data["policy"], source)
+    if group == "bc":
+        hp = data["bc"]
+        if not hp["optimizer_cls"]["py/type"].endswith(".Adam"):
+            raise ValueError(f"{source}: expected Adam")
+        return {
+            "batch_size": hp["batch_size"],
+            "lr": hp["optimizer_kwargs"]["lr"],
+            "l2_weight": hp["l2_weight"],
+            **policy,
+        }, source
+    rl = data["rl"]
+    if not rl["rl_cls"]["py/type"].endswith(".PPO"):
+        raise ValueError(f"{source}: expected a PPO generator")
+    ppo = {
+        "n_envs": 8,  # the files leave num_vec at the environment ingredient's default
+        "rollout_steps": rl["batch_size"],
+        **{key: rl["rl_kwargs"][key] for key in _PPO_KEYS},
+        **policy,
+    }
+    algo = data["algorithm_kwargs"]
+    return {
+        "demo_batch_size": algo["demo_batch_size"],
+        "gen_replay_buffer_capacity": algo["gen_replay_buffer_capacity"],
+        "n_disc_updates_per_round": algo["n_disc_updates_per_round"],
+        "normalize_reward": data["reward"]["normalize_output_layer"] is not None,
+        **{f"ppo.{key}": value for key, value in ppo.items()},
+    }, source
+
+
+def resolve(config: Any, values: dict[str, Any]) -> Any:
+    """`config` with each field that is None (dotted keys reach nested configs) from `values`."""
+
+    def unset(key: str) -> bool:
+        target = config
+        for name in key.split("."):
+            target = getattr(target, name)
+        return target is None
+
+    return with_overrides(config, {key: value for key, value in values.items() if unset(key)})
+
+
+def resolved(config: Any, algorithm: str, task: Task, run: Run) -> Any:
+    """Resolve `config` against imitation's values and make the run save the result."""
+    values, source = tuned_hyperparameters(algorithm, task)
+    config = resolve(config, values)
+    run.record_config({**to_dict(config), "hyperparameters_from": source})
+    return config
+
+
+# --- data and logging --------------------------------------------------------------------------
+
+
+def expert_trajectories(config: RunConfig, task: Task) -> list[types.Trajectory]:
+    """The run's expert episodes (the data layer's rule: 1 = best of the first 10) as
+    imitation `Trajectory`s with actions; `terminal` where the episode really ended."""
+    if config.subsample != 1:
+        raise UserError(
+            "the imitation baselines learn from whole trajectories; run them unsubsampled "
+            "(the paper does, B.2)"
+        )
+    episodes = load_episodes(expert_dataset_id(task, config.expert_dataset), task)
+    return [
+        types.Trajectory(
+            obs=ep.observations, acts=ep.actions, infos=None, terminal=bool(ep.terminations[-1])
+        )
+        for ep in select_trajectories(episodes, config.num_trajectories)
+    ]
+
+
+def expert_batches(
+    trajectories: list[types.Trajectory], batch_size: int, seed: int
+) -> list[types.Trajectory] | Iterable[types.TransitionMapping]:
+    """What the adversarial trainer samples expert batches from: the trajectories themselves
+    (imitation's shuffled epochs) if they hold `batch_size` pairs, else batches drawn with
+    replacement (imitation refuses a batch larger than the data; it draws the generator half
+    from its replay buffer with replacement too)."""
+    transitions = rollout.flatten_trajectories(trajectories)
+    if len(transitions) >= batch_size:
+        return trajectories
+    sampler = RandomSampler(
+        transitions,
+        replacement=True,
+        num_samples=batch_size,
+        generator=torch.Generator().manual_seed(seed),
+    )
+    return DataLoader(
+        transitions,
+        batch_size=batch_size,
+        sampler=sampler,
+        collate_fn=types.transitions_collate_fn,
+    )
+
+
+def library_logger(folder: str, output: TrainLog) -> imit_logger.HierarchicalLogger:
+    """imitation's logger with one output, the run's train log (nothing printed or written
+    elsewhere; `folder` holds only its empty per-context directories)."""
+    return imit_logger.HierarchicalLogger(sb3_logger.Logger(folder, [output]), format_strs=[])
+
+
+# --- BC ----------------------------------------------------------------------------------------
+
+
+def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
+    task = get_task(config.task)
+    config = resolved(config, "bc", task, run)
+    if config.log_every <= 0:
+        raise UserError("log_every must be a positive integer")
+    trajectories = expert_trajectories(config, task)
+    pairs = sum(len(t.acts) for t in trajectories)
+    assert config.batch_size is not None and config.net_arch and config.activation
+    if pairs < config.batch_size:
+        raise UserError(f"the expert data has {pairs} pairs, fewer than batch_size")
+    env = task.make_env()
+    policy = ActorCriticPolicy(
+        env.observation_space,
+        env.action_space,
+        lr_schedule=lambda _: 1.0,  # SB3 requires one; BC builds its own optimizer
+        **policy_kwargs(config.net_arch, config.activation, bool(config.normalize_obs)),
+    )
+    batches = 0
+    with tempfile.TemporaryDirectory() as folder:
+        trainer = bc.BC(
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+            rng=np.random.default_rng(config.seed),
+            policy=policy,
+            demonstrations=trajectories,
+            batch_size=config.batch_size,
+            optimizer_cls=torch.optim.Adam,
+            optimizer_kwargs={"lr": config.lr},
+            ent_weight=config.ent_weight,
+            l2_weight=config.l2_weight,
+            device=config.device,
+            custom_logger=library_logger(folder, TrainLog(run, lambda: batches + 1, "BC")),
+        )
+        bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, "batch")
+        evaluations = Evaluations(config, task, run, bar)
+        run.begin()
+        evaluations.sb3(0, trainer.policy)
+
+        def on_batch_end() -> None:
+            nonlocal batches
+            batches += 1
+            bar.advance_to(batches)
+            if batches % config.eval_every == 0 or batches == config.total_steps:
+                evaluations.sb3(batches, trainer.policy)
+
+        trainer.train(
+            n_batches=config.total_steps,
+            on_batch_end=on_batch_end,
+            log_interval=config.log_every,
+            progress_bar=False,
+        )
+    evaluations.finish()
+
+
+# --- GAIL, AIRL, GAIL on ICVF ------------------------------------------------------------------
+
+
+class EmbeddedPairRewardNet(RewardNet):
+    """A state-only discriminator on a frozen encoder: (s, s') -> [phi(s), phi(s')] ->
+    RunningNorm -> MLP -> logit, i.e. BasicRewardNet(use_action=False, use_next_state=True)
+    with phi in front. phi gets no gradient; its weights are part of the module only so that
+    it moves with it to a device."""
+
+    def __init__(
+        self,
+        observation_space: gym.Space,
+        action_space: gym.Space,
+        *,
+        encoder: nn.Module,
+        hid_sizes: tuple[int, ...] = (32, 32),
+    ) -> None:
+        super().__init__(observation_space, action_space)
+        self.encoder = encoder.requires_grad_(False)
+        self.mlp = networks.build_mlp(
+            in_size=2 * encoder.dim,
+            hid_sizes=hid_sizes,
+            squeeze_output=True,
+            normalize_input_layer=networks.RunningNorm,
+        )
+
+    def forward(self, state: Tensor, action: Tensor, next_state: Tensor, done: Tensor) -> Tensor:
+        """(B, obs) states and next states -> (B,) logits (action and done unused)."""
+        x = torch.cat([embed(self.encoder, state), embed(self.encoder, next_state)], dim=1)
+        return self.mlp(x)
+
+
+RewardNetFactory = Callable[[Any, Task, gym.Space, gym.Space], RewardNet]
+"""(resolved config, task, observation space, action space) -> the discriminator's net."""
+
+
+def make_trainer(
+    config: AdversarialConfig,
+    task: Task,
+    algorithm: type[AdversarialTrainer],
+    reward_net: RewardNet,
+    trajectories: list[types.Trajectory],
+    custom_logger: imit_logger.HierarchicalLogger,
+    log_dir: str,
+) -> AdversarialTrainer:
+    """imitation's GAIL or AIRL with its PPO generator on the task's VecEnv (resolved config)."""
+    assert config.ppo.n_envs is not None and config.demo_batch_size is not None
+    venv = make_venv(task, config.ppo.n_envs, config.seed)
+    learner = make_ppo(config.ppo, venv, config.seed, config.device)
+    if config.normalize_reward:
+        reward_net = NormalizedRewardNet(reward_net, networks.RunningNorm)
+    return algorithm(
+        demonstrations=expert_batches(trajectories, config.demo_batch_size, config.seed),
+        demo_batch_size=config.demo_batch_size,
+        venv=venv,
+        gen_algo=learner,
+        reward_net=reward_net,
+        n_disc_updates_per_round=config.n_disc_updates_per_round,
+        gen_replay_buffer_capacity=config.gen_replay_buffer_capacity,
+        custom_logger=custom_logger,
+        log_dir=log_dir,
+        allow_variable_horizon=True,  # Hopper, Walker2d and Ant end episodes when they fall
+    )
+
+
+def train_adversarial(
+    config: AdversarialConfig,
+    run: Run,
+    progress: bool,
+    algorithm: type[AdversarialTrainer],
+    reward_net: RewardNetFactory,
+) -> None:
+    """Rounds of imitation's `AdversarialTrainer.train` (1.0.1, adversarial/common.py), without
+    its own bar: a PPO rollout and update, then the discriminator steps; evaluations at rollout
+    starts (`EvaluateOnRollouts`) and after the last round."""
+    task = get_task(config.task)
+    config = resolved(config, "airl" if algorithm is AIRL else "gail", task, run)
+    check_ppo(config.ppo, config.total_steps)
+    for name in ("demo_batch_size", "gen_replay_buffer_capacity", "n_disc_updates_per_round"):
+        value = getattr(config, name)
+        if not isinstance(value, int) or value <= 0:
+            raise UserError(f"{name} must be a positive integer, got {value!r}")
+    trajectories = expert_trajectories(config, task)
+    env = task.make_env()
+    net = reward_net(config, task, env.observation_space, env.action_space)
+    steps = 0
+    with tempfile.TemporaryDirectory() as folder:
+        logger = library_logger(folder, TrainLog(run, lambda: steps, "GAIL/AIRL"))
+        trainer = make_trainer(config, task, algorithm, net, trajectories, logger, folder)
+        learner = trainer.gen_algo
+        bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
+        evaluations = Evaluations(config, task, run, bar)
+        trainer.gen_callback = CallbackList(
+            [trainer.gen_callback, EvaluateOnRollouts(evaluations, config.eval_every)]
+        )
+        run.begin()
+        for _ in range(config.total_steps // trainer.gen_train_timesteps):
+            trainer.train_gen(trainer.gen_train_timesteps)
+            for _ in range(trainer.n_disc_updates_per_round):
+                with networks.training(trainer.reward_train):
+                    trainer.train_disc()
+            steps = learner.num_timesteps
+            trainer.logger.dump(steps)
+        evaluations.sb3(learner.num_timesteps, learner.policy)
+    evaluations.finish()
+
+
+def gail_net(config: Any, task: Task, obs_space: gym.Space, act_space: gym.Space) -> RewardNet:
+    return BasicRewardNet(obs_space, act_space, normalize_input_layer=networks.RunningNorm)
+
+
+def airl_net(config: Any, task: Task, obs_space: gym.Space, act_space: gym.Space) -> RewardNet:
+    return BasicShapedRewardNet(obs_space, act_space, normalize_input_layer=networks.RunningNorm)
+
+
+def icvf_net(
+    config: GAILICVFConfig, task: Task, obs_space: gym.Space, act_space: gym.Space
+) -> RewardNet:
+    if config.encoder not in ("auto", "none") and not Path(config.encoder).is_file():
+        raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")
+    encoder = make_encoder(
+        config.encoder,
+        task,
+        icvf_steps=config.icvf_steps,
+        random_dataset_size=config.random_dataset_size,
+        icvf_config=config.icvf,
+        device=config.device,
+    )
+    return EmbeddedPairRewardNet(obs_space, act_space, encoder=encoder)
+
+
+def train_gail(config: AdversarialConfig, run: Run, progress: bool = True) -> None:
+    train_adversarial(config, run, progress, GAIL, gail_net)
+
+
+def train_airl(config: AdversarialConfig, run: Run, progress: bool = True) -> None:
+    train_adversarial(config, run, progress, AIRL, airl_net)
+
+
+def train_gail_icvf(config: GAILICVFConfig, run: Run, progress: bool = True) -> None:
+    train_adversarial(config, run, progress, GAIL, icvf_net)
+
+
+register(Method("bc", BCConfig, train_bc, "BC (imitation), tuned hyperparameters (B.4)"))
+register(Method("gail", AdversarialConfig, train_gail, "GAIL (imitation), PPO generator (B.4)"))
+register(Method("airl", AdversarialConfig, train_airl, "AIRL (imitation), PPO generator (B.4)"))
+register(
+    Method(
+        "gail-icvf",
+        GAILICVFConfig,
+        train_gail_icvf,
+        "GAIL with a state-only discriminator on frozen ICVF embeddings (Table 8)",
+    )
+)
