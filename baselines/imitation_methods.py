@@ -67,12 +67,11 @@ from baselines.common import (
     make_venv,
     policy_kwargs,
 )
-from lwail.config import RunConfig, to_dict, with_overrides
+from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demos import expert_dataset_id, select_trajectories
 from lwail.data.store import load_episodes
-from lwail.encoders import embed, make_encoder
+from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
-from lwail.icvf import ICVFConfig
 from lwail.methods import Method, register
 from lwail.progress import Progress
 from lwail.runs import Run
@@ -172,16 +171,9 @@ class AdversarialConfig(RunConfig):
 
 
 @dataclass(frozen=True)
-class GAILICVFConfig(AdversarialConfig):
+class GAILICVFConfig(AdversarialConfig, EncoderConfig):
     """GAIL whose discriminator sees frozen ICVF embeddings of s and s' (Table 8); GAIL's tuned
     values; the encoder as LWAIL's."""
-
-    encoder: str = "auto"
-    """'auto': the task's ICVF phi (as LWAIL's); 'none': raw states; or a saved phi's path."""
-    icvf: ICVFConfig = field(default_factory=ICVFConfig)
-    icvf_steps: int = 300_000
-    """ICVF gradient steps when 'auto' has to train one (LWAIL's default)."""
-    random_dataset_size: int = 1_000_000
 
 
 # --- hyperparameters ---------------------------------------------------------------------------
@@ -496,16 +488,7 @@ def airl_net(config: Any, task: Task, obs_space: gym.Space, act_space: gym.Space
 def icvf_net(
     config: GAILICVFConfig, task: Task, obs_space: gym.Space, act_space: gym.Space
 ) -> RewardNet:
-    if config.encoder not in ("auto", "none") and not Path(config.encoder).is_file():
-        raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")
-    encoder = make_encoder(
-        config.encoder,
-        task,
-        icvf_steps=config.icvf_steps,
-        random_dataset_size=config.random_dataset_size,
-        icvf_config=config.icvf,
-        device=config.device,
-    )
+    encoder = encoder_for(config, task)
     return EmbeddedPairRewardNet(obs_space, act_space, encoder=encoder)
 
 

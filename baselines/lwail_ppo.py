@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,11 +33,9 @@ from baselines.common import (
     make_venv,
 )
 from lwail.buffer import ReplayBuffer
-from lwail.config import CriticConfig, RunConfig
-from lwail.data.demos import expert_demonstrations
-from lwail.encoders import make_encoder
+from lwail.config import CriticConfig, EncoderConfig, RunConfig
 from lwail.errors import UserError
-from lwail.icvf import ICVFConfig
+from lwail.method import wasserstein_reward
 from lwail.methods import Method, register
 from lwail.progress import Progress
 from lwail.rewards import WassersteinReward
@@ -47,7 +44,7 @@ from lwail.tasks import get_task
 
 
 @dataclass(frozen=True)
-class LWAILPPOConfig(RunConfig):
+class LWAILPPOConfig(RunConfig, EncoderConfig):
     """LWAIL + PPO (Table 7): LWAIL's encoder and critic fields, SB3 PPO as the learner."""
 
     critic: CriticConfig = field(default_factory=CriticConfig)
@@ -55,12 +52,6 @@ class LWAILPPOConfig(RunConfig):
     critic_starts: int = 4000
     """Env step of the critic's pretraining, on the pairs gathered so far (LWAIL's
     learning_starts; here they are PPO's first transitions, not uniform random actions)."""
-    encoder: str = "auto"
-    """As LWAIL's: 'auto' (the task's ICVF phi), 'none' (raw states) or a saved phi's path."""
-    icvf: ICVFConfig = field(default_factory=ICVFConfig)
-    icvf_steps: int = 300_000
-    """ICVF gradient steps when 'auto' has to train one (LWAIL's default)."""
-    random_dataset_size: int = 1_000_000
     ppo: PPOConfig = field(default_factory=lambda: SB3_PPO)
     """SB3 2.9's PPO defaults (the paper gives none): 2048 steps, minibatch 64, 10 epochs,
     lr 3e-4, gamma 0.99, GAE 0.95, clip 0.2, 64-64 tanh, one env."""
@@ -121,32 +112,7 @@ def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> 
     check_ppo(config.ppo, config.total_steps)
     if config.critic.update_every <= 0 or config.critic_starts <= 0:
         raise UserError("critic.update_every and critic_starts must be positive integers")
-    if config.encoder not in ("auto", "none") and not Path(config.encoder).is_file():
-        raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")
-    demos = expert_demonstrations(
-        task,
-        dataset_id=config.expert_dataset,
-        num_trajectories=config.num_trajectories,
-        subsample=config.subsample,
-        seed=config.seed,
-    )
-    encoder = make_encoder(
-        config.encoder,
-        task,
-        icvf_steps=config.icvf_steps,
-        random_dataset_size=config.random_dataset_size,
-        icvf_config=config.icvf,
-        device=config.device,
-    )
-    reward = WassersteinReward(
-        encoder=encoder,
-        config=config.critic,
-        expert_obs=demos.observations,
-        expert_next_obs=demos.next_observations,
-        learning_starts=config.critic_starts,
-        device=config.device,
-        generator=torch.Generator(device=config.device).manual_seed(config.seed + 1),
-    )
+    reward = wasserstein_reward(config, task, config.critic_starts)
     window = max(config.critic_starts, config.critic.update_every)
     buffer = ReplayBuffer(task.obs_dim, task.act_dim, window, config.device)
 

@@ -76,10 +76,10 @@ class OffPolicyConfig(RunConfig):
 
 
 @dataclass(frozen=True)
-class LWAILConfig(OffPolicyConfig):
-    """LWAIL (Algorithm 1): ICVF embedding, Wasserstein critic, sigmoid pseudo-reward, TD3."""
+class EncoderConfig:
+    """The state embedding a critic or discriminator sees: LWAIL's, and the baselines' that
+    run on it (Tables 7 and 8)."""
 
-    critic: CriticConfig = field(default_factory=CriticConfig)
     encoder: str = "auto"
     """'auto': the bundled or cached ICVF phi of the task, trained on its random data if
     missing; 'none': raw states; or a path to a saved phi (ours or the authors')."""
@@ -88,6 +88,13 @@ class LWAILConfig(OffPolicyConfig):
     """ICVF gradient steps when 'auto' has to train one (the authors: 200k-600k)."""
     random_dataset_size: int = 1_000_000
     """Transitions of the task-agnostic random dataset ICVF trains on (D4RL random-v2)."""
+
+
+@dataclass(frozen=True)
+class LWAILConfig(OffPolicyConfig, EncoderConfig):
+    """LWAIL (Algorithm 1): ICVF embedding, Wasserstein critic, sigmoid pseudo-reward, TD3."""
+
+    critic: CriticConfig = field(default_factory=CriticConfig)
 
 
 SCALES: dict[str, dict[str, Any]] = {
@@ -158,11 +165,15 @@ def validate(config: RunConfig) -> None:
     choose("device", config.device.split(":")[0], ("cpu", "cuda"))
     if isinstance(config, OffPolicyConfig) and config.start_steps < 0:
         raise UserError(f"start_steps must be >= 0, got {config.start_steps}")
-    if isinstance(config, LWAILConfig):
-        if config.critic.update_every <= 0:
-            raise UserError("critic.update_every must be a positive integer")
-        if config.encoder not in ("auto", "none") and not Path(config.encoder).is_file():
-            raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")
+    critic = getattr(config, "critic", None)
+    if isinstance(critic, CriticConfig) and critic.update_every <= 0:
+        raise UserError("critic.update_every must be a positive integer")
+    if (
+        isinstance(config, EncoderConfig)
+        and config.encoder not in ("auto", "none")
+        and not Path(config.encoder).is_file()
+    ):
+        raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")
 
 
 def to_dict(config: Any) -> dict[str, Any]:

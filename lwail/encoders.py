@@ -13,6 +13,7 @@ from pathlib import Path
 import torch
 from torch import Tensor, nn
 
+from lwail.config import EncoderConfig
 from lwail.icvf import ICVFConfig, Phi, load_encoder, save_encoder, train_icvf
 from lwail.paths import PROJECT_ROOT, cache_dir
 from lwail.tasks import Task
@@ -106,6 +107,18 @@ def make_encoder(
     else:
         phi = load_encoder(name, task.obs_dim)
     return phi.to(device).requires_grad_(False)
+
+
+def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
+    """The frozen encoder a config names, on its device."""
+    return make_encoder(
+        config.encoder,
+        task,
+        icvf_steps=config.icvf_steps,
+        random_dataset_size=config.random_dataset_size,
+        icvf_config=config.icvf,
+        device=getattr(config, "device", "cpu"),
+    )
 
 
 def embed(encoder: nn.Module, obs: Tensor) -> Tensor:

@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 
 from lwail.config import LWAILConfig
 from lwail.data.demos import expert_demonstrations
-from lwail.encoders import make_encoder
+from lwail.encoders import encoder_for
 from lwail.methods import Method, register
 from lwail.rewards import WassersteinReward
 from lwail.runs import Run
-from lwail.tasks import get_task
+from lwail.tasks import Task, get_task
 from lwail.trainer import train_off_policy
 
 
-def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
-    task = get_task(config.task)
+def wasserstein_reward(config: Any, task: Task, learning_starts: int) -> WassersteinReward:
+    """LWAIL's reward from a config with RunConfig's and EncoderConfig's fields and `critic`:
+    expert pairs, frozen encoder, a fresh critic. Shared by LWAIL and LWAIL+PPO (Table 7), so
+    the two differ only in the learner."""
     demos = expert_demonstrations(
         task,
         dataset_id=config.expert_dataset,
@@ -23,23 +27,19 @@ def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
         subsample=config.subsample,
         seed=config.seed,
     )
-    encoder = make_encoder(
-        config.encoder,
-        task,
-        icvf_steps=config.icvf_steps,
-        random_dataset_size=config.random_dataset_size,
-        icvf_config=config.icvf,
-        device=config.device,
-    )
-    reward = WassersteinReward(
-        encoder=encoder,
+    return WassersteinReward(
+        encoder=encoder_for(config, task),
         config=config.critic,
         expert_obs=demos.observations,
         expert_next_obs=demos.next_observations,
-        learning_starts=config.learning_starts,
+        learning_starts=learning_starts,
         device=config.device,
         generator=torch.Generator(device=config.device).manual_seed(config.seed + 1),
     )
+
+
+def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
+    reward = wasserstein_reward(config, get_task(config.task), config.learning_starts)
     train_off_policy(config, reward, run, progress)
 
 
