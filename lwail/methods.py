@@ -64,12 +64,13 @@ def run_method(
     out: Path | None = None,
     force: bool = False,
     progress: bool = True,
+    labels: dict[str, Any] | None = None,
 ) -> Path:
     """Train `method` with `config` into `out`; a divergence or crash marks the run failed
     (with the reason in status.json) and re-raises."""
     validate(config)
     out = out or default_run_dir(config.scale, method.name, config.task, config.seed)
-    run = Run(Path(out), method.name, to_dict(config), force=force)
+    run = Run(Path(out), method.name, to_dict(config), force=force, labels=labels)
     torch.manual_seed(config.seed)  # network inits draw from here, in construction order
     try:
         method.train(config, run, progress)

@@ -1,7 +1,7 @@
 """A run's folder: its config, evaluation curve, training log and status, written atomically.
 
 Layout of `<out>/`:
-  config.json    the resolved config, the method, the machine and the commit
+  config.json    the method, its labels (suite, row), the resolved config, machine, commit
   curve.csv      one row per evaluation (step, return, normalized_score, ..., pseudo_reward)
   train.csv      training losses, one row per logging interval
   status.json    {"status": "running" | "complete" | "failed", "reason", "wall_time_s", ...}
@@ -92,11 +92,21 @@ class Run:
     input (a missing dataset, a wrong encoder) leaves no folder behind; `finish` or `fail` end
     it."""
 
-    def __init__(self, out: Path, method: str, config: dict[str, Any], force: bool = False):
+    def __init__(
+        self,
+        out: Path,
+        method: str,
+        config: dict[str, Any],
+        force: bool = False,
+        labels: dict[str, Any] | None = None,
+    ):
+        """`labels` (e.g. {"suite": "table5", "row": "PW-DICE"}) are recorded in config.json
+        for the report to group by."""
         status = read_status(out)
         if status and status.get("status") == "complete" and not force:
             raise UserError(f"{out} already holds a complete run; pass --force or another --out")
         self.out, self.method, self.config = out, method, config
+        self.labels = labels or {}
         self.started = False
         self.start = time.time()
         self.curve: list[dict[str, Any]] = []
@@ -118,6 +128,7 @@ class Run:
             self.out / "config.json",
             {
                 "method": self.method,
+                "labels": self.labels,
                 "config": self.config,
                 "machine": machine(),
                 "commit": git_commit(),
