@@ -45,7 +45,8 @@ class ReplayBuffer:
         term: bool,
         learned_reward: float = 0.0,
     ) -> None:
-        """Store one transition; `learned_reward` is its reward at collection time, if any."""
+        """Store one transition at `self.position` (read it first to index a cache);
+        `learned_reward` is its reward at collection time, if any."""
         i = self.position
         self.obs[i] = torch.as_tensor(obs, dtype=torch.float32)
         self.actions[i] = torch.as_tensor(action, dtype=torch.float32)
@@ -82,7 +83,7 @@ class ReplayBuffer:
             rewards = self.learned_rewards[index]
         else:
             rewards = self.rewards[index]
-        return Batch(obs, self.actions[index], rewards, next_obs, self.terminated[index])
+        return Batch(obs, self.actions[index], rewards, next_obs, self.terminated[index], index)
 
     def relabel(self, reward_fn: RewardFn, chunk: int = 65536) -> None:
         """Recompute every stored transition's learned reward (the straightforward path)."""

@@ -95,6 +95,9 @@ class LWAILConfig(OffPolicyConfig, EncoderConfig):
     """LWAIL (Algorithm 1): ICVF embedding, Wasserstein critic, sigmoid pseudo-reward, TD3."""
 
     critic: CriticConfig = field(default_factory=CriticConfig)
+    cache_embeddings: bool = True
+    """Keep phi(s), phi(s') of every stored transition (frozen encoders; 2 x 256 floats per
+    transition) so that lazy relabelling scores a batch without re-encoding it."""
 
 
 SCALES: dict[str, dict[str, Any]] = {

@@ -16,7 +16,9 @@ from lwail.tasks import Task, get_task
 from lwail.trainer import train_off_policy
 
 
-def wasserstein_reward(config: Any, task: Task, learning_starts: int) -> WassersteinReward:
+def wasserstein_reward(
+    config: Any, task: Task, learning_starts: int, cache_capacity: int | None = None
+) -> WassersteinReward:
     """LWAIL's reward from a config with RunConfig's and EncoderConfig's fields and `critic`:
     expert pairs, frozen encoder, a fresh critic. Shared by LWAIL and LWAIL+PPO (Table 7), so
     the two differ only in the learner."""
@@ -35,11 +37,13 @@ def wasserstein_reward(config: Any, task: Task, learning_starts: int) -> Wassers
         learning_starts=learning_starts,
         device=config.device,
         generator=torch.Generator(device=config.device).manual_seed(config.seed + 1),
+        cache_capacity=cache_capacity,
     )
 
 
 def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
-    reward = wasserstein_reward(config, get_task(config.task), config.learning_starts)
+    capacity = min(config.td3.buffer_size, config.total_steps) if config.cache_embeddings else None
+    reward = wasserstein_reward(config, get_task(config.task), config.learning_starts, capacity)
     train_off_policy(config, reward, run, progress)
 
 

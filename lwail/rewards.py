@@ -36,6 +36,10 @@ class RewardSource(Protocol):
         """Run the source's scheduled updates after env step `step`; {} if none ran."""
         ...
 
+    def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
+        """A transition (1, obs) -> (1, obs) was stored at buffer position `index`."""
+        ...
+
     def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
         """Mean per-step learned reward over evaluation pairs, with and without the sigmoid."""
         ...
@@ -55,6 +59,9 @@ class EnvReward:
     def after_step(self, step: int, buffer: ReplayBuffer) -> dict[str, float]:
         return {}
 
+    def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
+        pass
+
     def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
         return {}
 
@@ -73,6 +80,11 @@ class WassersteinReward:
     `pretrain_steps` full-batch steps on the transitions so far (uniform random actions);
     then every `update_every` steps it takes `update_steps` full-batch steps on exactly the
     `update_every` pairs gathered since, against as many expert pairs.
+
+    With `cache_capacity`, the frozen encoder's phi(s) and phi(s') of every stored transition
+    are kept by buffer position (`observe`), so scoring a replay batch with the current critic
+    costs one small MLP pass instead of two encoder passes: the same numbers as relabelling the
+    buffer, at a cost independent of its size. Only for frozen encoders.
     """
 
     learned = True
@@ -87,6 +99,7 @@ class WassersteinReward:
         learning_starts: int,
         device: torch.device | str,
         generator: torch.Generator,
+        cache_capacity: int | None = None,
     ) -> None:
         self.encoder = encoder
         self.config = config
@@ -97,6 +110,18 @@ class WassersteinReward:
         self.expert_obs = torch.as_tensor(expert_obs, dtype=torch.float32, device=device)
         self.expert_next_obs = torch.as_tensor(expert_next_obs, dtype=torch.float32, device=device)
         self.updates = 0
+        self.phi_obs: Tensor | None = None
+        self.phi_next_obs: Tensor | None = None
+        if cache_capacity:
+            if any(p.requires_grad for p in encoder.parameters()):
+                raise ValueError("embeddings can only be cached for a frozen encoder")
+            self.phi_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
+            self.phi_next_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
+
+    def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
+        if self.phi_obs is not None and self.phi_next_obs is not None:
+            self.phi_obs[index] = embed(self.encoder, obs)[0]
+            self.phi_next_obs[index] = embed(self.encoder, next_obs)[0]
 
     def _expert_pairs(self, count: int) -> tuple[Tensor, Tensor]:
         """`count` expert pairs: the set tiled to at least `count`, then drawn without
@@ -142,7 +167,12 @@ class WassersteinReward:
             )
 
     def batch_rewards(self, batch: Batch) -> Tensor:
-        return self.pair_rewards(batch.obs, batch.next_obs)
+        if self.phi_obs is None or self.phi_next_obs is None or batch.index is None:
+            return self.pair_rewards(batch.obs, batch.next_obs)
+        with torch.no_grad():
+            return pseudo_reward(
+                self.critic, self.phi_obs[batch.index], self.phi_next_obs[batch.index]
+            )
 
     def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
         with torch.no_grad():

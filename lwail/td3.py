@@ -44,13 +44,15 @@ class TD3Config:
 
 @dataclass(frozen=True)
 class Batch:
-    """A replay sample: (B, obs), (B, act), (B,) reward, (B, obs), (B,) terminated (1.0/0.0)."""
+    """A replay sample: (B, obs), (B, act), (B,) reward, (B, obs), (B,) terminated (1.0/0.0),
+    and the (B,) buffer positions it came from (for per-transition caches)."""
 
     obs: Tensor
     actions: Tensor
     rewards: Tensor
     next_obs: Tensor
     terminated: Tensor
+    index: Tensor | None = None
 
 
 class Actor(nn.Module):

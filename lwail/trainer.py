@@ -96,13 +96,13 @@ def train_off_policy(
             next_obs, env_reward, terminated, truncated, _ = env.step(action)
         if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
             raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
+        obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)[None]
+        next_obs_t = torch.as_tensor(next_obs, dtype=torch.float32, device=device)[None]
         learned = 0.0
         if eager:  # the straightforward path: score each transition as it is collected
-            pair = [
-                torch.as_tensor(x, dtype=torch.float32, device=device)[None]
-                for x in (obs, next_obs)
-            ]
-            learned = reward.pair_rewards(*pair).item()
+            learned = reward.pair_rewards(obs_t, next_obs_t).item()
+        with watch("reward"):
+            reward.observe(buffer.position, obs_t, next_obs_t)
         buffer.add(obs, action, env_reward, next_obs, terminated, learned)
         episode_return += float(env_reward)
         obs = next_obs

@@ -127,3 +127,31 @@ def test_scales_change_budgets_not_the_algorithm():
         )
         == paper
     )
+
+
+def test_cached_embeddings_score_batches_like_encoding_them():
+    torch.manual_seed(0)
+    from lwail.icvf import Phi
+
+    phi = Phi(3).requires_grad_(False)
+    rng = np.random.default_rng(0)
+    expert = rng.normal(1.0, 1.0, (50, 3)).astype(np.float32)
+    common = dict(
+        encoder=phi,
+        config=CriticConfig(),
+        expert_obs=expert,
+        expert_next_obs=expert + 0.1,
+        learning_starts=50,
+        device="cpu",
+    )
+    cached = WassersteinReward(**common, generator=torch.Generator(), cache_capacity=100)
+    plain = WassersteinReward(**common, generator=torch.Generator())
+    plain.critic.load_state_dict(cached.critic.state_dict())
+    buffer = ReplayBuffer(3, 1, 100, "cpu")
+    for _ in range(100):
+        obs = rng.normal(0, 1, 3).astype(np.float32)
+        as_row = torch.as_tensor(obs)[None]
+        cached.observe(buffer.position, as_row, as_row + 0.1)
+        buffer.add(obs, np.zeros(1), 0.0, obs + 0.1, False)
+    batch = buffer.sample(64, torch.Generator().manual_seed(1))
+    torch.testing.assert_close(cached.batch_rewards(batch), plain.batch_rewards(batch))
