@@ -183,18 +183,24 @@ def main() -> int:
         os.environ.setdefault("MINARI_DATASETS_PATH", str(Path(tmp) / "minari"))
         os.environ.setdefault("LWAIL_CACHE", str(Path(tmp) / "cache"))
         print(f"bench: {args.steps} measured steps each, {args.threads} thread(s)", flush=True)
-        bare = bare_updates(args.steps)
-        print(f"bare TD3 update loop: {bare['updates_per_s']:.1f} updates/s", flush=True)
+        # the ceiling is measured before and after the two loops and averaged, so that a
+        # change of machine load during the run biases the ratios less
+        before = bare_updates(args.steps)["updates_per_s"]
+        print(f"bare TD3 update loop: {before:.1f} updates/s", flush=True)
         sb3 = sb3_td3(args.steps)
         print(f"SB3 TD3:              {sb3['steps_per_s']:.1f} env steps/s", flush=True)
         lwail = lwail_loop(args.steps, Path(tmp))
         print(f"LWAIL loop:           {lwail['steps_per_s']:.1f} env steps/s", flush=True)
+        after = bare_updates(args.steps)["updates_per_s"]
+        print(f"bare TD3 update loop: {after:.1f} updates/s (again)", flush=True)
+        bare = {"updates_per_s": (before + after) / 2, "before": before, "after": after}
     result = {
         "threads": args.threads,
         "measured_steps": args.steps,
         "lwail_steps_per_s": round(lwail["steps_per_s"], 1),
         "sb3_td3_steps_per_s": round(sb3["steps_per_s"], 1),
         "bare_updates_per_s": round(bare["updates_per_s"], 1),
+        "bare_updates_per_s_before_after": [round(before, 1), round(after, 1)],
         "lwail_over_sb3": round(lwail["steps_per_s"] / sb3["steps_per_s"], 3),
         "lwail_over_bare": round(lwail["steps_per_s"] / bare["updates_per_s"], 3),
         "lwail_ms_per_step": lwail["ms_per_step"],

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,6 +106,10 @@ def td3_target(
         return batch.rewards + gamma * (1.0 - batch.terminated) * torch.min(q1, q2)
 
 
+def adam(params: Iterator[nn.Parameter], lr: float, fused: bool) -> torch.optim.Adam:
+    return torch.optim.Adam(params, lr=lr, fused=fused)
+
+
 class TD3:
     """Networks, targets, optimizers and the update counter that times the policy delay."""
 
@@ -117,15 +122,18 @@ class TD3:
         config: TD3Config,
         device: torch.device | str = "cpu",
         generator: torch.Generator | None = None,
+        fused: bool = True,
     ) -> None:
+        """`fused`: Adam's fused kernel (one pass over all parameters); tests show it matches
+        the per-parameter loop to float tolerance."""
         self.config = config
         self.generator = generator
         self.actor = Actor(obs_dim, act_dim, max_action, config.hidden).to(device)
         self.critic = TwinCritic(obs_dim, act_dim, config.hidden).to(device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr, fused)
+        self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr, fused)
         self.updates = 0
 
     def act(self, obs: Tensor) -> Tensor:

@@ -1,0 +1,65 @@
+"""TD3: its target, its policy delay, and the fused optimizer path."""
+
+from __future__ import annotations
+
+import torch
+
+from lwail.td3 import TD3, Batch, TD3Config, td3_target
+
+
+def batch(seed: int, n: int = 64) -> Batch:
+    g = torch.Generator().manual_seed(seed)
+    return Batch(
+        obs=torch.randn(n, 5, generator=g),
+        actions=torch.rand(n, 2, generator=g) * 2 - 1,
+        rewards=torch.randn(n, generator=g),
+        next_obs=torch.randn(n, 5, generator=g),
+        terminated=(torch.rand(n, generator=g) < 0.2).float(),
+    )
+
+
+def agent(fused: bool) -> TD3:
+    torch.manual_seed(0)
+    config = TD3Config(hidden=(32, 32), batch_size=64)
+    return TD3(
+        obs_dim=5,
+        act_dim=2,
+        max_action=2.0,
+        config=config,
+        generator=torch.Generator().manual_seed(0),
+        fused=fused,
+    )
+
+
+def test_target_does_not_bootstrap_past_terminals_and_clips_the_noisy_action():
+    td3 = agent(fused=False)
+    b = batch(0)
+    target = td3_target(td3.critic_target, td3.actor_target, b, 0.99, 1e6, 1e6)
+    done = b.terminated == 1
+    torch.testing.assert_close(target[done], b.rewards[done])
+    # with huge noise the clipped action sits on the bound: Q'(s', +-2) for every dimension
+    assert torch.all(target[~done] != b.rewards[~done])
+
+
+def test_actor_and_targets_move_only_every_policy_delay_updates():
+    td3 = agent(fused=False)
+    actor_before = [p.clone() for p in td3.actor.parameters()]
+    info = td3.update(batch(1))
+    assert "td3/actor_loss" not in info
+    assert all(torch.equal(a, b) for a, b in zip(actor_before, td3.actor.parameters(), strict=True))
+    info = td3.update(batch(2))
+    assert "td3/actor_loss" in info
+    assert any(
+        not torch.equal(a, b) for a, b in zip(actor_before, td3.actor.parameters(), strict=True)
+    )
+
+
+def test_fused_adam_matches_the_per_parameter_loop():
+    fused, plain = agent(fused=True), agent(fused=False)
+    for step in range(20):
+        fused.update(batch(step))
+        plain.update(batch(step))
+    for a, b in zip(fused.critic.parameters(), plain.critic.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    for a, b in zip(fused.actor.parameters(), plain.actor.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
