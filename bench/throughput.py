@@ -47,7 +47,7 @@ def lwail_loop(steps: int, workdir: Path) -> dict[str, float]:
     """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times."""
     from lwail.data.demos import expert_demonstrations
     from lwail.data.random import random_dataset
-    from lwail.encoders import make_encoder
+    from lwail.encoders import encoder_for
 
     task = get_task("hopper")
     # Speed does not depend on the encoder's training or the expert's quality: a fresh phi of
@@ -67,19 +67,14 @@ def lwail_loop(steps: int, workdir: Path) -> dict[str, float]:
     )
     demos = expert_demonstrations(task, expert_id)
     reward = WassersteinReward(
-        encoder=make_encoder(
-            config.encoder,
-            task,
-            icvf_steps=0,
-            random_dataset_size=0,
-            icvf_config=config.icvf,
-        ),
+        encoder=encoder_for(config, task),
         config=config.critic,
         expert_obs=demos.observations,
         expert_next_obs=demos.next_observations,
         learning_starts=config.learning_starts,
         device="cpu",
         generator=torch.Generator().manual_seed(1),
+        cache_capacity=config.total_steps,
     )
     watch = Stopwatch(enabled=True, start_at=WARMUP + 1)
     run = Run(workdir / "run", "lwail", {}, force=True)

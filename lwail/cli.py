@@ -1,4 +1,4 @@
-"""The `lwail` command: envs, data, icvf, expert, train, methods, demo.
+"""The `lwail` command: envs, data, icvf, expert, train, methods, suite, demo.
 
 Bad input of any kind ends in one line `error: ...` on stderr and exit status 2, before
 anything is written.
@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from lwail.errors import UserError
+from lwail.parsing import parse_set
 
 
 class Parser(argparse.ArgumentParser):
@@ -179,56 +180,6 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=positive_int, help="torch CPU threads")
 
 
-def parse_set(items: list[str], config: Any) -> dict[str, Any]:
-    """`KEY=VALUE` strings -> overrides of `config`'s fields, typed by their annotations."""
-    import dataclasses
-    import typing
-
-    overrides: dict[str, Any] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep:
-            raise UserError(f"--set takes KEY=VALUE, got {item!r}")
-        target: Any = config
-        hint: Any = None
-        for name in key.split("."):
-            if not dataclasses.is_dataclass(target):
-                raise UserError(f"config field {key!r}: {name!r} is inside a plain value")
-            hints = typing.get_type_hints(type(target))
-            if name not in hints:
-                raise UserError(f"unknown config field {key!r}; valid: {', '.join(sorted(hints))}")
-            target, hint = getattr(target, name), hints[name]
-        overrides[key] = _parse_value(key, text, hint)
-    return overrides
-
-
-def _parse_value(key: str, text: str, hint: Any) -> Any:
-    """Read `text` as a value of type `hint` (int, float, bool, str, tuple[int, ...], Literal,
-    or X | None)."""
-    import types
-    import typing
-
-    origin, options = typing.get_origin(hint), typing.get_args(hint)
-    if origin in (typing.Union, types.UnionType):
-        if text.lower() in ("none", "null", "all"):
-            return None
-        return _parse_value(key, text, next(o for o in options if o is not type(None)))
-    if origin is typing.Literal:
-        if text not in options:
-            raise UserError(f"--set {key}: {text!r} is not one of {', '.join(map(str, options))}")
-        return text
-    try:
-        if hint is bool:
-            return {"true": True, "false": False}[text.lower()]
-        if hint in (int, float, str):
-            return hint(text)
-        if origin is tuple:
-            return tuple(int(x) for x in text.strip("()[]").split(",") if x.strip())
-    except (KeyError, ValueError):
-        raise UserError(f"--set {key}: cannot read {text!r} as {hint}") from None
-    raise UserError(f"--set {key}: fields of type {hint} cannot be set from the command line")
-
-
 def apply_threads(args: argparse.Namespace) -> None:
     if getattr(args, "threads", None):
         import torch
@@ -249,7 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--task", default="hopper")
     add_budget_options(train)
     train.add_argument("--out", help="the run folder (default results/SCALE/METHOD/TASK/seedN)")
-    train.add_argument("--encoder", help="auto | none | PATH to a saved phi (LWAIL variants)")
+    train.add_argument(
+        "--encoder", help="auto | none | pwdice | curl | PATH to a saved phi (LWAIL variants)"
+    )
     train.add_argument("--expert-dataset", help="Minari dataset id of the expert data")
     train.add_argument("--trajectories", type=trajectories, default=1, help="N or all")
     train.add_argument("--subsample", type=positive_int, help="keep 1 expert pair in N")
@@ -281,6 +234,12 @@ def build_parser() -> argparse.ArgumentParser:
     from lwail.data.cli import register as register_data
 
     register_data(commands)
+    from lwail.report.cli import register as register_report
+
+    register_report(commands)
+    from lwail.suite_cli import register as register_suite
+
+    register_suite(commands)
     return parser
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from lwail.contrastive import CURLConfig, PWDICEConfig
 from lwail.critic import InputForm
 from lwail.errors import UserError, choose
 from lwail.icvf import ICVFConfig
@@ -82,12 +83,17 @@ class EncoderConfig:
 
     encoder: str = "auto"
     """'auto': the bundled or cached ICVF phi of the task, trained on its random data if
-    missing; 'none': raw states; or a path to a saved phi (ours or the authors')."""
+    missing; 'none': raw states; 'pwdice', 'curl': Table 5's contrastive embeddings; or a path
+    to a saved phi (ours or the authors')."""
     icvf: ICVFConfig = field(default_factory=ICVFConfig)
     icvf_steps: int = 300_000
     """ICVF gradient steps when 'auto' has to train one (the authors: 200k-600k)."""
     random_dataset_size: int = 1_000_000
     """Transitions of the task-agnostic random dataset ICVF trains on (D4RL random-v2)."""
+    pwdice: PWDICEConfig = field(default_factory=PWDICEConfig)
+    """PW-DICE's contrastive embedding, pretrained on the same random data (Table 5)."""
+    curl: CURLConfig = field(default_factory=CURLConfig)
+    """CURL's embedding, trained online during RL (Table 5)."""
 
 
 @dataclass(frozen=True)
@@ -102,7 +108,7 @@ class LWAILConfig(OffPolicyConfig, EncoderConfig):
 
 SCALES: dict[str, dict[str, Any]] = {
     "paper": {},
-    "quick": {"total_steps": 200_000, "icvf_steps": 20_000},
+    "quick": {"total_steps": 200_000, "icvf_steps": 20_000, "pwdice.epochs": 20},
     "smoke": {
         "total_steps": 1500,
         "eval_every": 500,
@@ -112,6 +118,7 @@ SCALES: dict[str, dict[str, Any]] = {
         "critic.update_every": 500,
         "critic.pretrain_steps": 20,
         "icvf_steps": 100,
+        "pwdice.epochs": 1,
         "random_dataset_size": 3000,
         "critic_starts": 500,
         "ppo.n_envs": 2,
@@ -173,7 +180,7 @@ def validate(config: RunConfig) -> None:
         raise UserError("critic.update_every must be a positive integer")
     if (
         isinstance(config, EncoderConfig)
-        and config.encoder not in ("auto", "none")
+        and config.encoder not in ("auto", "none", "pwdice", "curl")
         and not Path(config.encoder).is_file()
     ):
         raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")

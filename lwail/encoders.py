@@ -2,7 +2,8 @@
 
 `auto` is the task's ICVF phi: a committed one under `encoders/` if the project ships it, else
 one cached under `.cache/encoders/`, else trained now on the task's random dataset and cached.
-`none` is the identity (raw states). A path loads any saved phi, the authors' included.
+`none` is the identity (raw states); `pwdice` and `curl` are Table 5's contrastive embeddings
+(`lwail.contrastive`). A path loads any saved phi, the authors' included.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import torch
 from torch import Tensor, nn
 
 from lwail.config import EncoderConfig
+from lwail.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pwdice
 from lwail.icvf import ICVFConfig, Phi, load_encoder, save_encoder, train_icvf
 from lwail.paths import PROJECT_ROOT, cache_dir
 from lwail.tasks import Task
@@ -83,42 +85,57 @@ def train_task_encoder(
     return load_encoder(path, task.obs_dim)
 
 
-def make_encoder(
-    name: str,
-    task: Task,
-    *,
-    icvf_steps: int,
-    random_dataset_size: int,
-    icvf_config: ICVFConfig,
-    device: str = "cpu",
-) -> nn.Module:
-    """The frozen encoder `name` ('auto', 'none' or a path) for `task`, on `device`."""
+ENCODERS = ("auto", "none", "pwdice", "curl")
+"""Encoder names; anything else is a path to a saved phi."""
+
+
+def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
+    """The encoder a config names, on its device: frozen, except CURL's (trained online)."""
+    device = getattr(config, "device", "cpu")
+    name = config.encoder
     if name == "none":
         return Identity(task.obs_dim).to(device)
-    if name == "auto":
-        path = icvf_encoder_path(task, icvf_steps, random_dataset_size, icvf_config)
+    if name == "curl":
+        return CURLEncoder(task.obs_dim, config.curl).to(device)
+    if name == "pwdice":
+        phi: nn.Module = pwdice_encoder(task, config, device)
+    elif name == "auto":
+        path = icvf_encoder_path(task, config.icvf_steps, config.random_dataset_size, config.icvf)
         if path.is_file():
             phi = load_encoder(path, task.obs_dim)
         else:
-            print(f"no ICVF encoder for {task.name} yet: training one ({icvf_steps} steps)")
+            print(f"no ICVF encoder for {task.name} yet: training one ({config.icvf_steps} steps)")
             phi = train_task_encoder(
-                task, icvf_steps, random_dataset_size, icvf_config, path, device
+                task, config.icvf_steps, config.random_dataset_size, config.icvf, path, device
             )
     else:
         phi = load_encoder(name, task.obs_dim)
     return phi.to(device).requires_grad_(False)
 
 
-def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
-    """The frozen encoder a config names, on its device."""
-    return make_encoder(
-        config.encoder,
-        task,
-        icvf_steps=config.icvf_steps,
-        random_dataset_size=config.random_dataset_size,
-        icvf_config=config.icvf,
-        device=getattr(config, "device", "cpu"),
-    )
+def pwdice_encoder(task: Task, config: EncoderConfig, device: str) -> nn.Module:
+    """PW-DICE's encoder for the task: cached, else pretrained now on its random dataset."""
+    from lwail.data.demos import transitions
+    from lwail.data.random import random_dataset
+    from lwail.data.store import load_episodes
+
+    c = config.pwdice
+    tag = f"pwdice-{c.epochs}ep-{config.random_dataset_size}random-{c.dim}d"
+    path = cache_dir() / "encoders" / task.name / f"{tag}.pt"
+    if path.is_file():
+        return load_pwdice(path, task.obs_dim)
+    print(f"no PW-DICE encoder for {task.name} yet: training one ({c.epochs} epochs)")
+    dataset_id = random_dataset(task, size=config.random_dataset_size, seed=0)
+    data = transitions(load_episodes(dataset_id, task))
+    start = time.time()
+    encoder, log = train_pwdice(data.observations, data.next_observations, c, device=device)
+    save_pwdice(
+        encoder.cpu(),
+        path,
+        {"task": task.name, "dataset": dataset_id, "wall_time_s": round(time.time() - start, 1),
+         "final": log[-1]},
+    )  # fmt: skip
+    return load_pwdice(path, task.obs_dim)
 
 
 def embed(encoder: nn.Module, obs: Tensor) -> Tensor:

@@ -55,3 +55,12 @@ register(
         "LWAIL: ICVF embedding, Wasserstein critic, sigmoid pseudo-reward, TD3 (Algorithm 1)",
     )
 )
+# Table 5's embedding ablations: the same method, only the encoder differs.
+for name, encoder, what in (
+    ("lwail-pwdice", "pwdice", "PW-DICE's contrastive embedding, pretrained on random data"),
+    ("lwail-curl", "curl", "CURL's contrastive embedding, trained online during RL"),
+    ("lwail-noemb", "none", "no embedding: the critic sees raw states"),
+):
+    register(
+        Method(name, LWAILConfig, train_lwail, f"LWAIL with {what} (Table 5)", {"encoder": encoder})
+    )

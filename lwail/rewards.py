@@ -112,9 +112,10 @@ class WassersteinReward:
         self.updates = 0
         self.phi_obs: Tensor | None = None
         self.phi_next_obs: Tensor | None = None
-        if cache_capacity:
-            if any(p.requires_grad for p in encoder.parameters()):
-                raise ValueError("embeddings can only be cached for a frozen encoder")
+        # An encoder trained during RL (CURL) is re-applied at every scoring: no cache.
+        self.online_update = getattr(encoder, "auxiliary_update", None)
+        self.online_stats: list[dict[str, float]] = []
+        if cache_capacity and self.online_update is None:
             self.phi_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
             self.phi_next_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
 
@@ -154,11 +155,32 @@ class WassersteinReward:
 
     def after_step(self, step: int, buffer: ReplayBuffer) -> dict[str, float]:
         c = self.config
+        if self.online_update is not None and step >= self.learning_starts:
+            self.online_stats.append(self._online_step(buffer))
         if step == self.learning_starts:
-            return self.fit(*buffer.recent(self.learning_starts), c.pretrain_steps)
+            return self._with_online_stats(
+                self.fit(*buffer.recent(self.learning_starts), c.pretrain_steps)
+            )
         if step > self.learning_starts and (step - self.learning_starts) % c.update_every == 0:
-            return self.fit(*buffer.recent(c.update_every), c.update_steps)
+            return self._with_online_stats(self.fit(*buffer.recent(c.update_every), c.update_steps))
         return {}
+
+    def _online_step(self, buffer: ReplayBuffer) -> dict[str, float]:
+        """One auxiliary step of an online encoder (CURL) on a replay batch of states."""
+        assert self.online_update is not None
+        size = int(self.encoder.batch_size)
+        index = torch.randint(
+            0, buffer.size, (size,), generator=self.generator, device=buffer.device
+        )
+        return self.online_update(buffer.obs[index], self.generator)
+
+    def _with_online_stats(self, info: dict[str, float]) -> dict[str, float]:
+        """Critic stats plus the online encoder's, averaged since the last critic update."""
+        if self.online_stats:
+            for key in self.online_stats[0]:
+                info[key] = float(np.mean([s[key] for s in self.online_stats]))
+            self.online_stats.clear()
+        return info
 
     def pair_rewards(self, obs: Tensor, next_obs: Tensor) -> Tensor:
         with torch.no_grad():

@@ -1,0 +1,77 @@
+"""Table 5's encoders: PW-DICE and CURL really train, really get used; `none` is raw states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from lwail.contrastive import CURLConfig, CURLEncoder, PWDICEConfig, pwdice_loss, train_pwdice
+from lwail.data.demos import transitions
+from lwail.data.random import collect_random
+from lwail.methods import get_method, run_method
+from lwail.tasks import get_task
+
+
+@pytest.fixture(scope="module")
+def hopper_random() -> tuple[np.ndarray, np.ndarray]:
+    data = transitions(collect_random(get_task("hopper"), 6000, seed=3))
+    return data.observations, data.next_observations
+
+
+def test_pwdice_trains_and_tells_next_states_apart(hopper_random):
+    obs, next_obs = hopper_random
+    # Held-out pairs three steps apart: with consecutive ones, s'_{t-1} is s_t itself and would
+    # (rightly) outscore s'_t as the "next state" of s_t.
+    train, held_out = slice(0, 5000), slice(5000, 6000, 3)
+    config = PWDICEConfig(batch_size=500, epochs=8)
+    torch.manual_seed(0)
+    encoder, log = train_pwdice(obs[train], next_obs[train], config, progress=False)
+    assert log[-1]["pwdice/loss"] < log[0]["pwdice/loss"] - 0.5
+    with torch.no_grad():
+        _, accuracy = pwdice_loss(
+            encoder, torch.as_tensor(obs[held_out]), torch.as_tensor(next_obs[held_out]), 0.1
+        )
+    assert accuracy > 0.2  # chance is 1 / 334
+    assert not any(p.requires_grad for p in encoder.parameters())
+
+
+def test_curl_steps_its_parameters_and_its_loss_falls(hopper_random):
+    obs = torch.as_tensor(hopper_random[0])
+    torch.manual_seed(0)
+    curl = CURLEncoder(11, CURLConfig())
+    generator = torch.Generator().manual_seed(0)
+    before = [p.detach().clone() for p in curl.phi.parameters()]
+    stats = [curl.auxiliary_update(obs[i * 80 : i * 80 + 256], generator) for i in range(60)]
+    assert stats[-1]["curl/loss"] < stats[0]["curl/loss"]
+    assert all(not torch.equal(a, b) for a, b in zip(before, curl.phi.parameters(), strict=True))
+    with torch.no_grad():
+        _, accuracy = curl.curl_loss(obs[5000:6000:4], generator)
+    assert accuracy > 0.1  # chance is 1 / 250
+
+
+@pytest.mark.parametrize("name", ["lwail-pwdice", "lwail-curl", "lwail-noemb"])
+def test_each_embedding_variant_runs_and_writes_its_curve(tmp_path, hopper_expert, name):
+    method = get_method(name)
+    out = run_method(method, method.config("smoke", task="hopper"), tmp_path / name, progress=False)
+    curve = pd.read_csv(out / "curve.csv")
+    assert curve["step"].tolist() == [0, 500, 1000, 1500]
+    assert curve["pseudo_reward"].between(0, 1).all()
+    if name == "lwail-curl":
+        # the test fails if CURL's weights stay fixed during RL
+        train = pd.read_csv(out / "train.csv")
+        assert train["curl/weight_change"].dropna().iloc[-1] > 0
+        assert train["curl/loss"].notna().any()
+
+
+def test_variants_differ_only_in_the_encoder():
+    base = get_method("lwail").config("paper")
+    for name, encoder in (
+        ("lwail-pwdice", "pwdice"),
+        ("lwail-curl", "curl"),
+        ("lwail-noemb", "none"),
+    ):
+        config = get_method(name).config("paper")
+        assert config.encoder == encoder
+        assert config == type(base)(**{**base.__dict__, "encoder": encoder})
