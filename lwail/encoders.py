@@ -90,7 +90,10 @@ ENCODERS = ("auto", "none", "pwdice", "curl")
 
 
 def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
-    """The encoder a config names, on its device: frozen, except CURL's (trained online)."""
+    """The encoder a config names, on its device: frozen, except CURL's (trained online).
+
+    An ICVF phi loaded from a file carries that file's path as `.source`, which runs record.
+    """
     device = getattr(config, "device", "cpu")
     name = config.encoder
     if name == "none":
@@ -108,8 +111,10 @@ def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
             phi = train_task_encoder(
                 task, config.icvf_steps, config.random_dataset_size, config.icvf, path, device
             )
+        phi.source = str(path)
     else:
         phi = load_encoder(name, task.obs_dim)
+        phi.source = name
     return phi.to(device).requires_grad_(False)
 
 

@@ -44,6 +44,9 @@ def wasserstein_reward(
 def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
     capacity = min(config.td3.buffer_size, config.total_steps) if config.cache_embeddings else None
     reward = wasserstein_reward(config, get_task(config.task), config.learning_starts, capacity)
+    source = getattr(reward.encoder, "source", None)
+    if source is not None:  # the phi file `auto` resolved to, for the report's heat map
+        run.record_config({**run.config, "encoder_path": source})
     train_off_policy(config, reward, run, progress)
 
 

@@ -7,6 +7,7 @@ reports the per-step pseudo-reward at evaluation (Figures 8 and 9).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -17,6 +18,7 @@ from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
 from lwail.critic import Critic, critic_loss, pseudo_reward
 from lwail.encoders import embed
+from lwail.io import write_with
 from lwail.td3 import Batch
 
 
@@ -195,6 +197,11 @@ class WassersteinReward:
             return pseudo_reward(
                 self.critic, self.phi_obs[batch.index], self.phi_next_obs[batch.index]
             )
+
+    def save(self, out: Path) -> None:
+        """The final critic as `out/critic.pt` (a state dict; the report's heat map reads it)."""
+        state = self.critic.state_dict()
+        write_with(out / "critic.pt", lambda tmp: torch.save(state, tmp))
 
     def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
         with torch.no_grad():

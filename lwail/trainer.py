@@ -146,6 +146,9 @@ def train_off_policy(
         elif step % 100 == 0:
             bar.advance_to(step)
     bar.close()
+    save = getattr(reward, "save", None)
+    if save is not None:
+        save(run.out)
     run.finish(
         final_return=stats["return"],
         final_normalized_score=stats["normalized_score"],

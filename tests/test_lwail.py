@@ -50,6 +50,9 @@ def test_smoke_run_writes_its_curve_config_and_status(first_run):
     assert config["method"] == "lwail"
     assert config["config"]["critic"]["gp_coef"] == 10.0
     assert config["config"]["scale"] == "smoke"
+    assert config["config"]["encoder_path"].endswith(".pt")  # what `auto` resolved to
+    critic_state = torch.load(out / "critic.pt", weights_only=True)
+    assert set(critic_state) == {f"net.{i}.{p}" for i in (0, 2, 4) for p in ("weight", "bias")}
     train = pd.read_csv(out / "train.csv")
     assert "critic/loss" in train.columns and "td3/critic_loss" in train.columns
     assert train["critic/updates"].max() == 3  # pretraining at 500, updates at 1000 and 1500
