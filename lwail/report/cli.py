@@ -1,0 +1,40 @@
+"""`lwail report [--suite NAME] [--results DIR] [--out DIR]`."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from lwail.report.build import build_report
+
+    start = time.perf_counter()
+    built = build_report(Path(args.results), Path(args.out), args.suite)
+    print(
+        f"report written: {built.markdown}, {built.pdf} and {len(built.figures)} figure files "
+        f"({built.counted} runs counted, {built.skipped} skipped) "
+        f"in {time.perf_counter() - start:.1f} s"
+    )
+    return 0
+
+
+def register(commands: Any) -> None:
+    """Add `report` to the `lwail` subcommands."""
+    from lwail.paths import PROJECT_ROOT
+
+    parser = commands.add_parser(
+        "report", help="tables and figures from the run folders: REPORT.md and REPORT.pdf"
+    )
+    parser.add_argument(
+        "--suite", help="one suite only: table4 ... table10, or any suite the runs name"
+    )
+    parser.add_argument(
+        "--results", default=str(PROJECT_ROOT / "results"), help="default: results/"
+    )
+    parser.add_argument(
+        "--out", default=str(PROJECT_ROOT / "report" / "out"), help="default: report/out/"
+    )
+    parser.set_defaults(func=cmd_report)

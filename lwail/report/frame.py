@@ -1,0 +1,213 @@
+"""Run folders -> one tidy frame: the single entry point every table and figure reads.
+
+`load_results(root)` walks `root` for folders holding a `config.json` or a `status.json`
+(whatever the path layout) and returns one row per (run, evaluation step):
+
+  run                 the folder, relative to `root`
+  suite, row          config.json's labels (the paper's table and row label); a run made by
+                      `lwail train` has no labels: suite NO_SUITE, row = its method
+  method, task        config.json's method and config.task
+  column              the table column the task fills (TASK_COLUMN: maze2d-* -> maze2d, ...)
+  seed, scale         config.seed, config.scale (else labels.scale, else UNKNOWN_SCALE)
+  encoder, num_trajectories, subsample, expert_dataset
+                      config fields the figures select on (None where a method has none)
+  status              status.json's status; "missing" / "unreadable" when it cannot be read
+  reason              why the run is not counted; None for a counted run
+  step, METRICS...    curve.csv's columns (NaN where a curve lacks one, or for a run whose
+                      curve cannot be read, which keeps one row with step NaN)
+
+Only complete runs with a readable config and curve are counted (`reason` is None); the others
+stay in the frame with their reason, so that the report can list them.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from lwail.errors import UserError
+
+METRICS = (
+    "return",
+    "return_std",
+    "normalized_score",
+    "normalized_score_std",
+    "episode_length",
+    "true_reward_per_step",
+    "pseudo_reward",
+    "pseudo_reward_raw",
+    "wall_time_s",
+)
+RUN_COLUMNS = (
+    "run",
+    "suite",
+    "row",
+    "method",
+    "task",
+    "column",
+    "seed",
+    "scale",
+    "encoder",
+    "num_trajectories",
+    "subsample",
+    "expert_dataset",
+    "status",
+    "reason",
+)
+COLUMNS = (*RUN_COLUMNS, "step", *METRICS)
+REQUIRED_CURVE = ("step", "normalized_score")
+NO_SUITE = "(no suite)"
+UNKNOWN_SCALE = "unknown"
+TASK_COLUMN = {"halfcheetah-mismatch": "halfcheetah"}
+"""Tasks filling another task's column: Table 9's learner acts in HalfCheetah."""
+
+FINAL_EVALS = 1
+"""How many of a run's last evaluations its final score averages: 1, the last evaluation (the
+paper reports final performance; status.json's final_normalized_score is the same number)."""
+
+
+class Unreadable(Exception):
+    """A run file that is missing or cannot be parsed; the message is the skip reason."""
+
+
+def task_column(task: str | None) -> str | None:
+    """The paper's table column for `task`: maze2d-umaze/medium/large all fill 'maze2d'."""
+    if task is None:
+        return None
+    return "maze2d" if task.startswith("maze2d") else TASK_COLUMN.get(task, task)
+
+
+def load_results(root: Path) -> pd.DataFrame:
+    """Every run under `root` as one tidy frame (columns COLUMNS, described above)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise UserError(f"results folder {root} does not exist")
+    frames = [read_run(folder, root) for folder in run_folders(root)]
+    if not frames:
+        return pd.DataFrame(columns=list(COLUMNS))
+    frame = pd.concat(frames, ignore_index=True)[list(COLUMNS)]
+    frame["seed"] = pd.to_numeric(frame["seed"], errors="coerce").astype("Int64")
+    return frame
+
+
+def run_folders(root: Path) -> list[Path]:
+    """Folders under `root` holding a config.json or a status.json, sorted."""
+    found = {path.parent for name in ("config.json", "status.json") for path in root.rglob(name)}
+    return sorted(found)
+
+
+def read_run(folder: Path, root: Path) -> pd.DataFrame:
+    """One run's rows; a problem with any of its files becomes its `reason`, never an error."""
+    info: dict[str, Any] = dict.fromkeys(RUN_COLUMNS)
+    info["run"] = folder.relative_to(root).as_posix()
+    reasons: list[str] = []
+    try:
+        info.update(describe(folder))
+    except Unreadable as exc:
+        reasons.append(str(exc))
+    info["status"], why = read_status(folder)
+    if why:
+        reasons.append(why)
+    try:
+        curve = read_curve(folder)
+    except Unreadable as exc:
+        reasons.append(str(exc))
+        curve = pd.DataFrame({name: [np.nan] for name in ("step", *METRICS)})
+    info["reason"] = "; ".join(reasons) or None
+    return curve.assign(**info)
+
+
+def _read_json(path: Path) -> Any:
+    if not path.is_file():
+        raise Unreadable(f"no {path.name}")
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise Unreadable(f"{path.name} unreadable: {type(exc).__name__}") from None
+
+
+def describe(folder: Path) -> dict[str, Any]:
+    """The run's identity from its config.json (labels, method, task, seed, scale, ...)."""
+    record = _read_json(folder / "config.json")
+    config = record.get("config") if isinstance(record, dict) else None
+    if not isinstance(config, dict) or not record.get("method") or not config.get("task"):
+        raise Unreadable("config.json lacks its method, config or config.task")
+    labels = record.get("labels") or {}
+    return {
+        "suite": labels.get("suite") or NO_SUITE,
+        "row": labels.get("row") or record["method"],
+        "method": record["method"],
+        "task": config["task"],
+        "column": task_column(config["task"]),
+        "seed": config.get("seed"),
+        "scale": config.get("scale") or labels.get("scale") or UNKNOWN_SCALE,
+        "encoder": config.get("encoder"),
+        "num_trajectories": config.get("num_trajectories"),
+        "subsample": config.get("subsample"),
+        "expert_dataset": config.get("expert_dataset"),
+    }
+
+
+def read_status(folder: Path) -> tuple[str, str | None]:
+    """(status, why the run is not counted, None if it is complete)."""
+    try:
+        status = _read_json(folder / "status.json")
+    except Unreadable as exc:
+        missing = not (folder / "status.json").is_file()
+        return ("missing" if missing else "unreadable"), f"{exc} (half-written)"
+    state = status.get("status") if isinstance(status, dict) else None
+    if state == "complete":
+        return state, None
+    if state == "failed":
+        reason = str(status.get("reason") or "no reason given").strip().splitlines()
+        return state, f"failed: {reason[0] if reason else 'no reason given'}"
+    return str(state), f"status {state}"
+
+
+def read_curve(folder: Path) -> pd.DataFrame:
+    """curve.csv as numbers, sorted by step, with every METRICS column (NaN where absent)."""
+    path = folder / "curve.csv"
+    if not path.is_file():
+        raise Unreadable("no curve.csv")
+    try:
+        curve = pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise Unreadable(f"curve.csv unreadable: {type(exc).__name__}") from None
+    missing = [name for name in REQUIRED_CURVE if name not in curve.columns]
+    if missing or curve.empty:
+        raise Unreadable(f"curve.csv has no evaluations with {', '.join(REQUIRED_CURVE)}")
+    curve = curve.reindex(columns=["step", *METRICS])
+    try:
+        curve = curve.apply(pd.to_numeric).astype("float64")
+    except (ValueError, TypeError):
+        raise Unreadable("curve.csv holds values that are not numbers") from None
+    if not np.isfinite(curve[list(REQUIRED_CURVE)].to_numpy()).all():
+        raise Unreadable("curve.csv has a missing or non-finite step or normalized_score")
+    return curve.sort_values("step", ignore_index=True)
+
+
+def counted(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows of runs that count: complete, with a readable config and curve."""
+    return frame[frame["reason"].isna()]
+
+
+def skipped(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per run that does not count: run, status, reason."""
+    rows = frame[frame["reason"].notna()].drop_duplicates("run")
+    return rows[["run", "status", "reason"]].reset_index(drop=True)
+
+
+def final_scores(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per counted run: its RUN_COLUMNS, `final_step` and `final`, the mean normalized
+    score of its last FINAL_EVALS evaluations (the one definition of a run's final score)."""
+    runs = counted(frame).sort_values(["run", "step"])
+    last = runs.groupby("run", sort=True).tail(FINAL_EVALS).groupby("run", sort=True)
+    scores = pd.DataFrame(
+        {"final_step": last["step"].max(), "final": last["normalized_score"].mean()}
+    )
+    info = runs.drop_duplicates("run").set_index("run")[list(RUN_COLUMNS[1:])]
+    return info.join(scores).reset_index()
