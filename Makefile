@@ -5,7 +5,12 @@ SCALE   ?= paper
 SEEDS   ?= 0-4
 export MINARI_DATASETS_PATH ?= $(CURDIR)/.cache/minari
 
-.PHONY: setup demo test lint format bench clean
+TABLES  := table4 table5 table6 table7 table8 table9 table10
+FIGURES := figure8 figure9
+RESULTS ?= results
+SUITE_ARGS ?=
+
+.PHONY: setup demo test lint format bench clean report figures $(TABLES) $(FIGURES)
 
 setup: $(VENV)
 
@@ -37,6 +42,17 @@ format: $(VENV)
 
 bench: $(VENV)
 	$(PY) bench/throughput.py
+
+# A suite's grid (it resumes: complete runs are kept), then its report, as two steps so that
+# either failing stops make. SUITE_ARGS passes more options: SUITE_ARGS="--address auto".
+$(TABLES) $(FIGURES): $(VENV)
+	.venv/bin/lwail suite run $@ --scale $(SCALE) --seeds $(SEEDS) --out $(RESULTS) $(SUITE_ARGS)
+	.venv/bin/lwail report --suite $@ --results $(RESULTS)
+
+figures: $(FIGURES)
+
+report: $(VENV)
+	.venv/bin/lwail report --results $(RESULTS)
 
 clean:
 	rm -rf .venv .cache

@@ -1,0 +1,136 @@
+"""What users write, read into typed values: seed ranges, and config overrides from the command
+line (`--set KEY=VALUE`) or from a suite file (TOML values), both typed by the config's
+annotations so that a field reads the same from either place.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+from lwail.errors import UserError
+
+_SEED_PART = re.compile(r"^(\d+)(?:-(\d+))?$")
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """'0-4' -> (0, 1, 2, 3, 4); '0,2,5' -> (0, 2, 5); '3' -> (3,); parts combine ('0-2,7').
+    Seeds come out sorted, without repeats; anything else is a UserError saying why."""
+    seeds: set[int] = set()
+    for part in str(text).replace(" ", "").split(","):
+        match = _SEED_PART.match(part)
+        if not match:
+            raise UserError(
+                f"bad seed range {text!r}: expected seeds >= 0 like 0-4, 0,2,5 or 3"
+                + (f" (cannot read {part!r})" if "," in str(text) else "")
+            )
+        first, last = int(match[1]), int(match[2] if match[2] is not None else match[1])
+        if last < first:
+            raise UserError(f"bad seed range {text!r}: {part} runs backwards")
+        seeds.update(range(first, last + 1))
+    return tuple(sorted(seeds))
+
+
+def field_hint(config: Any, key: str) -> Any:
+    """The type annotation of `key` (dotted for nested configs) in the dataclass `config`."""
+    target: Any = config
+    hint: Any = None
+    for name in key.split("."):
+        if not dataclasses.is_dataclass(target):
+            raise UserError(f"config field {key!r}: {name!r} is inside a plain value")
+        hints = typing.get_type_hints(type(target))
+        if name not in hints:
+            raise UserError(f"unknown config field {key!r}; valid: {', '.join(sorted(hints))}")
+        target, hint = getattr(target, name), hints[name]
+    return hint
+
+
+def parse_set(items: list[str], config: Any) -> dict[str, Any]:
+    """`KEY=VALUE` strings -> overrides of `config`'s fields, typed by their annotations."""
+    overrides: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise UserError(f"--set takes KEY=VALUE, got {item!r}")
+        overrides[key] = parse_value(key, text, field_hint(config, key))
+    return overrides
+
+
+def parse_value(key: str, text: str, hint: Any, where: str = "--set") -> Any:
+    """Read `text` as a value of type `hint` (int, float, bool, str, tuple[int, ...], Literal,
+    or X | None, where 'none', 'null' and 'all' read as None)."""
+    origin, options = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if text.lower() in ("none", "null", "all"):
+            return None
+        return parse_value(key, text, _not_none(options), where)
+    if origin is typing.Literal:
+        if text not in options:
+            raise UserError(f"{where} {key}: {text!r} is not one of {', '.join(map(str, options))}")
+        return text
+    try:
+        if hint is bool:
+            return {"true": True, "false": False}[text.lower()]
+        if hint in (int, float, str):
+            return hint(text)
+        if origin is tuple:
+            return tuple(int(x) for x in text.strip("()[]").split(",") if x.strip())
+    except (KeyError, ValueError):
+        raise UserError(f"{where} {key}: cannot read {text!r} as {hint}") from None
+    raise UserError(f"{where} {key}: fields of type {hint} cannot be set from the command line")
+
+
+def typed_overrides(values: Mapping[str, Any], config: Any, where: str) -> dict[str, Any]:
+    """Already-typed values (a suite file's `options` table) -> overrides of `config`'s fields.
+
+    Nested tables become dotted keys (`critic = {lr = 1e-3}` is `critic.lr`). A string is read
+    as `parse_value` reads `--set` text (so `num_trajectories = "all"` is None, a Literal is
+    checked); other values must already have the field's type (an int is a float, a list of
+    ints a tuple). `where` names the file and row in errors."""
+    overrides: dict[str, Any] = {}
+    for key, value in _flatten(values).items():
+        try:
+            hint = field_hint(config, key)
+        except UserError as exc:
+            raise UserError(f"{where}: {exc}") from None
+        overrides[key] = _typed(key, value, hint, where)
+    return overrides
+
+
+def _flatten(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in values.items():
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _not_none(options: tuple[Any, ...]) -> Any:
+    return next(o for o in options if o is not type(None))
+
+
+def _typed(key: str, value: Any, hint: Any, where: str) -> Any:
+    if isinstance(value, str):
+        return parse_value(key, value, hint, where)
+    origin, options = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return _typed(key, value, _not_none(options), where)
+    if hint is float and isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    if hint is int and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if hint is bool and isinstance(value, bool):
+        return value
+    if (
+        origin is tuple
+        and isinstance(value, list)
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    ):
+        return tuple(value)
+    raise UserError(f"{where}: {key} = {value!r} is not a {getattr(hint, '__name__', hint)}")
