@@ -1,5 +1,6 @@
-"""What the library-backed baselines share: the evaluation protocol and its logging, the train
-log fed from SB3/imitation loggers, and SB3's PPO as a generator (config, venv, eval callback).
+"""What the baselines share: the evaluation protocol and its logging, the train log fed from
+SB3/imitation loggers, SB3's PPO as a generator (config, venv, eval callback), a VecEnv wrapper
+that records every transition and may replace the reward, and expert index draws.
 
 Every method evaluates with `lwail.evaluation.evaluate` on its own env (first reset seeded
 seed + 100, deterministic actions), so all curves have the same columns and meaning.
@@ -13,6 +14,8 @@ from dataclasses import dataclass, fields
 from typing import Any, Literal
 
 import gymnasium as gym
+import numpy as np
+import torch
 from imitation.data.wrappers import RolloutInfoWrapper
 from imitation.policies.base import NormalizeFeaturesExtractor
 from imitation.util import networks
@@ -21,15 +24,18 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
-from torch import nn
+from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
+from torch import Tensor, nn
 
+from lwail.buffer import ReplayBuffer
 from lwail.config import RunConfig
 from lwail.errors import UserError
 from lwail.evaluation import PairScorer, evaluate
 from lwail.progress import Progress
 from lwail.runs import Run, check_finite
 from lwail.tasks import Task
+from lwail.trainer import TRUE_REWARD
 
 Activation = Literal["tanh", "relu"]
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
@@ -45,9 +51,12 @@ class Evaluations:
         run: Run,
         progress: Progress,
         scorer: PairScorer | None = None,
+        obs_filter: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:
+        """`obs_filter` maps the env's observation to what an SB3 policy takes (WDAIL's
+        VecNormalize statistics); the scorer still sees raw observations."""
         self.config, self.task, self.run, self.progress = config, task, run, progress
-        self.scorer = scorer
+        self.scorer, self.obs_filter = scorer, obs_filter
         self.env = task.make_env()
         self.last: tuple[int, dict[str, float]] | None = None
 
@@ -69,8 +78,9 @@ class Evaluations:
     def sb3(self, step: int, policy: BasePolicy) -> dict[str, float]:
         """Evaluate an SB3 policy's deterministic actions; its train/eval mode is restored after
         (BC's RunningNorm would otherwise stop updating once `predict` set eval mode)."""
+        prepare = self.obs_filter or (lambda obs: obs)
         with networks.evaluating(policy):
-            return self(step, lambda obs: policy.predict(obs, deterministic=True)[0])
+            return self(step, lambda obs: policy.predict(prepare(obs), deterministic=True)[0])
 
     def finish(self) -> None:
         """End the run with the last evaluation as its result, at the true step count."""
@@ -200,15 +210,21 @@ def make_venv(task: Task, n_envs: int, seed: int) -> DummyVecEnv:
     return venv
 
 
-def make_ppo(ppo: PPOConfig, venv: VecEnv, seed: int, device: str) -> PPO:
+def make_ppo(
+    ppo: PPOConfig, venv: VecEnv, seed: int, device: str, linear_lr_decay: bool = False
+) -> PPO:
+    """SB3's PPO with `ppo`'s settings; `linear_lr_decay`: the learning rate falls linearly to
+    0 over the run (lr * remaining fraction at each update, as pytorch-a2c-ppo-acktr decays it)."""
     assert ppo.net_arch is not None and ppo.activation is not None
+    assert ppo.learning_rate is not None
+    lr = LinearSchedule(ppo.learning_rate, 0.0, 1.0) if linear_lr_decay else ppo.learning_rate
     return PPO(
         "MlpPolicy",
         venv,
         n_steps=ppo.n_steps,
         batch_size=ppo.batch_size,
         n_epochs=ppo.n_epochs,
-        learning_rate=ppo.learning_rate,
+        learning_rate=lr,
         gamma=ppo.gamma,
         gae_lambda=ppo.gae_lambda,
         clip_range=ppo.clip_range,
@@ -242,3 +258,60 @@ class EvaluateOnRollouts(BaseCallback):
 
     def _on_step(self) -> bool:
         return True
+
+
+class TransitionVecEnv(VecEnvWrapper):
+    """Store every env transition in `buffer` (the true s' of an episode's last step, from the
+    info; time-limit ends are not terminal; the env's reward in `rewards`), keep the env's
+    reward in `info[TRUE_REWARD]`, and return `learner_rewards` in its place. Subclasses choose
+    the learner's reward and may act after each stored transition (`stored`)."""
+
+    def __init__(self, venv: VecEnv, buffer: ReplayBuffer, device: torch.device | str) -> None:
+        super().__init__(venv)
+        self.buffer = buffer
+        self.device = torch.device(device)
+        self.steps = 0
+        self.obs: np.ndarray | None = None
+        self.actions: np.ndarray | None = None
+
+    def learner_rewards(self, obs: Tensor, next_obs: Tensor, true: np.ndarray) -> np.ndarray:
+        """(n_envs,) rewards the learner sees for these (n_envs, obs) transitions."""
+        raise NotImplementedError
+
+    def stored(self, step: int) -> None:
+        """The `step`-th transition (counted over all envs) was just stored."""
+
+    def reset(self) -> Any:
+        self.obs = self.venv.reset()
+        return self.obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.actions = actions
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> Any:
+        obs, true_rewards, dones, infos = self.venv.step_wait()
+        assert self.obs is not None and self.actions is not None
+        next_obs = np.array(obs, copy=True)
+        for i, done in enumerate(dones):
+            if done:  # the VecEnv already reset this env; s' is in the info
+                next_obs[i] = infos[i]["terminal_observation"]
+        as_tensor = lambda x: torch.as_tensor(x, dtype=torch.float32, device=self.device)  # noqa: E731
+        rewards = self.learner_rewards(as_tensor(self.obs), as_tensor(next_obs), true_rewards)
+        for i, info in enumerate(infos):
+            info[TRUE_REWARD] = float(true_rewards[i])
+            terminated = bool(dones[i]) and not info.get("TimeLimit.truncated", False)
+            self.buffer.add(self.obs[i], self.actions[i], true_rewards[i], next_obs[i], terminated)
+            self.steps += 1
+            self.stored(self.steps)
+        self.obs = obs
+        return obs, np.asarray(rewards, dtype=np.float32), dones, infos
+
+
+def draw_indices(n: int, count: int, generator: torch.Generator) -> Tensor:
+    """`count` indices into `n` items, on the generator's device: a random subset if n >= count,
+    else the items tiled to at least `count` and drawn from without replacement (each appears
+    about equally often)."""
+    device = generator.device
+    tiled = torch.arange(n, device=device).repeat(-(-count // n))
+    return tiled[torch.randperm(len(tiled), generator=generator, device=device)[:count]]

@@ -15,12 +15,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import torch
 from stable_baselines3.common import logger as sb3_logger
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv
+from torch import Tensor
 
 from baselines.common import (
     SB3_PPO,
@@ -28,6 +28,7 @@ from baselines.common import (
     Evaluations,
     PPOConfig,
     TrainLog,
+    TransitionVecEnv,
     check_ppo,
     make_ppo,
     make_venv,
@@ -57,7 +58,7 @@ class LWAILPPOConfig(RunConfig, EncoderConfig):
     lr 3e-4, gamma 0.99, GAE 0.95, clip 0.2, 64-64 tanh, one env."""
 
 
-class PseudoRewardVecEnv(VecEnvWrapper):
+class PseudoRewardVecEnv(TransitionVecEnv):
     """Replace the env reward by `reward.pair_rewards(s, s')`, scored with the critic as it is
     when the step is taken; keep the true reward in `info["true_reward"]`; store every
     transition (time-limit ends are not terminal) and run the critic's schedule once per env
@@ -71,40 +72,16 @@ class PseudoRewardVecEnv(VecEnvWrapper):
         on_update: Callable[[int, dict[str, float]], None],
         device: torch.device | str,
     ) -> None:
-        super().__init__(venv)
-        self.reward, self.buffer, self.on_update = reward, buffer, on_update
-        self.device = torch.device(device)
-        self.steps = 0
-        self.obs: np.ndarray | None = None
-        self.actions: np.ndarray | None = None
+        super().__init__(venv, buffer, device)
+        self.reward, self.on_update = reward, on_update
 
-    def reset(self) -> Any:
-        self.obs = self.venv.reset()
-        return self.obs
+    def learner_rewards(self, obs: Tensor, next_obs: Tensor, true: np.ndarray) -> np.ndarray:
+        return self.reward.pair_rewards(obs, next_obs).cpu().numpy()
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self.actions = actions
-        self.venv.step_async(actions)
-
-    def step_wait(self) -> Any:
-        obs, true_rewards, dones, infos = self.venv.step_wait()
-        assert self.obs is not None and self.actions is not None
-        next_obs = np.array(obs, copy=True)
-        for i, done in enumerate(dones):
-            if done:  # the VecEnv already reset this env; s' is in the info
-                next_obs[i] = infos[i]["terminal_observation"]
-        as_tensor = lambda x: torch.as_tensor(x, dtype=torch.float32, device=self.device)  # noqa: E731
-        rewards = self.reward.pair_rewards(as_tensor(self.obs), as_tensor(next_obs)).cpu().numpy()
-        for i, info in enumerate(infos):
-            info["true_reward"] = float(true_rewards[i])
-            terminated = bool(dones[i]) and not info.get("TimeLimit.truncated", False)
-            self.buffer.add(self.obs[i], self.actions[i], true_rewards[i], next_obs[i], terminated)
-            self.steps += 1
-            stats = self.reward.after_step(self.steps, self.buffer)
-            if stats:
-                self.on_update(self.steps, stats)
-        self.obs = obs
-        return obs, rewards.astype(np.float32), dones, infos
+    def stored(self, step: int) -> None:
+        stats = self.reward.after_step(step, self.buffer)
+        if stats:
+            self.on_update(step, stats)
 
 
 def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> None:

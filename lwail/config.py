@@ -130,6 +130,11 @@ SCALES: dict[str, dict[str, Any]] = {
         "n_disc_updates_per_round": 2,
         "batch_size": 16,
         "log_every": 100,
+        "critic.batch_size": 32,
+        "critic.steps": 2,
+        "critic.warmup_steps": 5,
+        "critic.warmup_rollouts": 1,
+        "freeze_obs_norm_after": 2,
     },
 }
 

@@ -1,8 +1,9 @@
 """The off-policy training loop: TD3 on whatever reward source it is given (Algorithm 1).
 
-One loop serves LWAIL (the Wasserstein critic's pseudo-reward), TD3 on the true reward and TD3
-on the sigmoid of the true reward. Time-limit ends are not terminals: TD3 bootstraps through
-them. Evaluations at step 0 and every `eval_every` steps.
+One loop serves LWAIL (the Wasserstein critic's pseudo-reward), TD3 on the true reward, TD3
+on the sigmoid of the true reward and PWIL (whose reward an env wrapper computes). Time-limit
+ends are not terminals: TD3 bootstraps through them. Evaluations at step 0 and every
+`eval_every` steps.
 """
 
 from __future__ import annotations
@@ -10,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import defaultdict
+from collections.abc import Callable
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -25,6 +28,8 @@ from lwail.tasks import get_task
 from lwail.td3 import TD3
 
 TRAIN_LOG_EVERY = 1000
+TRUE_REWARD = "true_reward"
+"""The info key where an env wrapper that replaces the reward keeps the env's own."""
 
 
 def train_off_policy(
@@ -33,10 +38,14 @@ def train_off_policy(
     run: Run,
     progress: bool = True,
     watch: Stopwatch | None = None,
+    env_wrapper: Callable[[gym.Env], gym.Env] | None = None,
 ) -> TD3:
     """Train TD3 for `config.total_steps` env steps on `reward`; log into `run`.
 
     `watch` (benchmarks) times the loop's parts: env, act, reward, critic, relabel, td3.
+    `env_wrapper` wraps the training env only (never the evaluation env): PWIL's wrapper
+    replaces the reward by its own and keeps the true one in `info[TRUE_REWARD]`, which the
+    logged training episode returns then count.
     """
     watch = watch or Stopwatch()
     task = get_task(config.task)
@@ -45,6 +54,8 @@ def train_off_policy(
     generator = torch.Generator(device=device).manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     env, eval_env = task.make_env(), task.make_env()
+    if env_wrapper is not None:
+        env = env_wrapper(env)
     env.action_space.seed(config.seed)
     low, high = env.action_space.low, env.action_space.high
     max_action = float(high[0])
@@ -93,7 +104,7 @@ def train_off_policy(
             with watch("act"):
                 action = np.clip(policy(obs) + noise, low, high).astype(np.float32)
         with watch("env"):
-            next_obs, env_reward, terminated, truncated, _ = env.step(action)
+            next_obs, env_reward, terminated, truncated, info = env.step(action)
         if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
             raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
         obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)[None]
@@ -104,7 +115,7 @@ def train_off_policy(
         with watch("reward"):
             reward.observe(buffer.position, obs_t, next_obs_t)
         buffer.add(obs, action, env_reward, next_obs, terminated, learned)
-        episode_return += float(env_reward)
+        episode_return += float(info.get(TRUE_REWARD, env_reward))
         obs = next_obs
         if terminated or truncated:
             episode_returns.append(episode_return)

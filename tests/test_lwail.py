@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -121,15 +120,23 @@ def test_critic_schedule_updates_only_on_its_steps():
 
 
 def test_scales_change_budgets_not_the_algorithm():
+    from lwail.config import SCALES, with_overrides
+
     method = get_method("lwail")
     paper, quick = method.config("paper"), method.config("quick")
     assert paper.total_steps == 1_000_000 and quick.total_steps < paper.total_steps
-    assert (
-        dataclasses.replace(
-            quick, total_steps=paper.total_steps, icvf_steps=paper.icvf_steps, scale="paper"
-        )
-        == paper
+
+    def field(config, key):
+        for name in key.split("."):
+            config = getattr(config, name)
+        return config
+
+    # putting back the paper's value of every field the quick scale sets gives the paper config
+    restored = with_overrides(
+        quick, {k: field(paper, k) for k in SCALES["quick"]} | {"scale": "paper"}
     )
+    assert restored == paper
+    assert set(SCALES["quick"]) <= {"total_steps", "icvf_steps", "pwdice.epochs"}
 
 
 def test_cached_embeddings_score_batches_like_encoding_them():

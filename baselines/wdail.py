@@ -1,0 +1,363 @@
+"""WDAIL (Zhang et al. 2020, "Wasserstein Distance guided Adversarial Imitation Learning"), and
+WDAIL on frozen ICVF embeddings (Table 8), with SB3's PPO as the generator.
+
+As the release (mingzhangPHD/Adversarial-Imitation-Learning, `WDAIL/ppo_wdail_BL`) runs it:
+- critic D: MLP 100-100 tanh, scalar out, Adam lr 1e-3, on (s, a) with s normalized by the
+  generator's running observation statistics (expert states by the same statistics);
+- loss -(E_E[tanh D] - E_pi[tanh D]) + 10 * GP (`lwail.critic.gradient_penalty`); D is pushed
+  up on the expert;
+- after each PPO rollout, `critic.warmup_steps` (100) minibatch steps for the first
+  `critic.warmup_rollouts` (9) rollouts, then `critic.steps` (5), each on 128 of the rollout's
+  pairs against 128 expert pairs; then the whole rollout is rewarded with the updated critic,
+  exp(D) by default, and PPO computes its advantages from those rewards;
+- PPO (pytorch-a2c-ppo-acktr's): 2048 steps, lr 3e-4 decayed linearly to 0, 10 epochs,
+  32 minibatches (64 pairs), clip 0.2, gamma 0.99, GAE 0.95, 64-64 tanh, no entropy bonus,
+  observations normalized (VecNormalize, clip 10) with statistics frozen after 10 rollouts.
+
+How it sits on SB3: the training VecEnv is Monitor (true returns) -> `DeferredRewardVecEnv`
+(records each raw transition, returns reward 0 so the true reward never reaches PPO) ->
+VecNormalize. `CriticOnRollout`, at the rollout's end, trains the critic on the recorded
+transitions, adds the critic's rewards to the rollout buffer (which holds only SB3's
+time-limit bootstrap terms so far) and recomputes returns and advantages. The recording is
+LWAIL+PPO's (`TransitionVecEnv`, shared); its per-step reward does not fit, since it scores a
+step with the critic as it was before the update, WDAIL with the critic updated on that very
+rollout.
+
+Deviations, all small: SB3's PPO value loss (vf_coef * MSE, unclipped) differs from the
+release's 0.5 * vf_coef * max(clipped, unclipped) squared error; the critic sees the executed
+(clipped) actions and states normalized by the statistics at update time (the release: the
+sampled actions, statistics at collection time); expert pairs are drawn without replacement,
+tiled when the expert set is smaller than a batch (the release would fail on 1 subsampled
+trajectory).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from stable_baselines3.common import logger as sb3_logger
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from torch import Tensor, nn
+
+from baselines.common import (
+    SB3_PPO,
+    EvaluateOnRollouts,
+    Evaluations,
+    PPOConfig,
+    TrainLog,
+    TransitionVecEnv,
+    check_ppo,
+    draw_indices,
+    make_ppo,
+    make_venv,
+)
+from lwail.buffer import ReplayBuffer
+from lwail.config import EncoderConfig, RunConfig
+from lwail.critic import gradient_penalty
+from lwail.data.demos import Demonstrations, expert_demonstrations
+from lwail.encoders import embed, encoder_for
+from lwail.errors import UserError
+from lwail.methods import Method, register
+from lwail.nets import mlp
+from lwail.progress import Progress
+from lwail.runs import Run, check_finite
+from lwail.tasks import get_task
+
+RewardForm = Literal["exp", "sigmoid", "identity", "softplus"]
+REWARD_FORMS: dict[str, Callable[[Tensor], Tensor]] = {
+    "exp": torch.exp,
+    "sigmoid": torch.sigmoid,
+    "identity": lambda d: d,
+    "softplus": F.softplus,  # -log(1 - sigmoid(D)), GAIL's form
+}
+CriticInput = Literal["state-action", "state-pair"]
+
+
+@dataclass(frozen=True)
+class WDAILCriticConfig:
+    """WDAIL's critic D and its schedule (the release's Discriminator and gailLearning loop)."""
+
+    hidden: tuple[int, ...] = (100, 100)
+    """Hidden sizes, tanh (the release's hidden 100)."""
+    lr: float = 1e-3
+    """Adam's default lr (the release constructs Adam without one)."""
+    gp_coef: float = 10.0
+    batch_size: int = 128
+    """Agent and expert pairs per critic step (gail_batch_size)."""
+    steps: int = 5
+    """Critic steps per rollout after the warm-up (gail_epoch)."""
+    warmup_steps: int = 100
+    """Critic steps per rollout during the warm-up (gail_pre_epoch)."""
+    warmup_rollouts: int = 9
+    """Rollouts that get the warm-up steps (the release: updates 1 .. gail_thre - 1)."""
+    input: CriticInput = "state-action"
+    """'state-action': D(s, a), WDAIL's; 'state-pair': D(s, s'), state-only as LWAIL."""
+
+
+@dataclass(frozen=True)
+class WDAILConfig(RunConfig):
+    """WDAIL (the release's `ppo_wdail_BL` defaults, SPEC.md)."""
+
+    ppo: PPOConfig = field(default_factory=lambda: SB3_PPO)
+    """The release's PPO: 1 env, 2048 steps, 10 epochs, 32 minibatches (64 pairs), lr 3e-4,
+    gamma 0.99, GAE 0.95, clip 0.2, entropy 0, vf 0.5, grad norm 0.5, 64-64 tanh: SB3's
+    defaults. (Observations are normalized by `normalize_obs`, not by the policy.)"""
+    linear_lr_decay: bool = True
+    """PPO's learning rate falls linearly to 0 (the release's use_linear_lr_decay)."""
+    normalize_obs: bool = True
+    """VecNormalize observations (clip 10) for PPO and the critic (the release's ppo_obs_norm)."""
+    freeze_obs_norm_after: int = 10
+    """Rollouts after which the observation statistics stop updating (gail_thre: 10)."""
+    critic: WDAILCriticConfig = field(default_factory=WDAILCriticConfig)
+    reward_form: RewardForm = "exp"
+    """The reward from D: 'exp' exp(D) (the release's reward_type 0), 'sigmoid', 'identity'
+    (D itself) or 'softplus' (-log(1 - sigmoid(D)))."""
+
+
+@dataclass(frozen=True)
+class WDAILICVFConfig(WDAILConfig, EncoderConfig):
+    """WDAIL whose critic sees frozen ICVF embeddings phi(s) of raw states (Table 8); the
+    generator as WDAIL's; the encoder as LWAIL's."""
+
+
+class WDAILCritic(nn.Module):
+    """D(x): MLP with tanh hidden layers, scalar out. (B, D) -> (B,)."""
+
+    def __init__(self, in_dim: int, hidden: tuple[int, ...]) -> None:
+        super().__init__()
+        self.net = mlp(in_dim, hidden, 1, activation=nn.Tanh)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.net(x).squeeze(-1)
+
+
+def wdail_critic_loss(
+    critic: nn.Module,
+    x_expert: Tensor,
+    x_agent: Tensor,
+    gp_coef: float,
+    generator: torch.Generator | None = None,
+) -> tuple[Tensor, dict[str, float]]:
+    """-(mean tanh D(expert) - mean tanh D(agent)) + GP: minimizing it raises D on the expert.
+    `x_expert`, `x_agent`: (B, D) critic inputs."""
+    d_expert, d_agent = critic(x_expert), critic(x_agent)
+    wasserstein = torch.tanh(d_expert).mean() - torch.tanh(d_agent).mean()
+    penalty = gradient_penalty(critic, x_expert, x_agent, gp_coef, generator)
+    loss = -wasserstein + penalty
+    return loss, {
+        "critic/loss": loss.item(),
+        "critic/wasserstein": wasserstein.item(),
+        "critic/gradient_penalty": penalty.item(),
+        "critic/d_expert": d_expert.mean().item(),
+        "critic/d_agent": d_agent.mean().item(),
+    }
+
+
+def wdail_reward(d: Tensor, form: str) -> Tensor:
+    """The learner's reward from critic values D (same shape)."""
+    return REWARD_FORMS[form](d)
+
+
+StateFeatures = Callable[[np.ndarray], Tensor]
+"""(N, obs) raw states -> (N, k) what the critic sees of them (normalized states, or phi)."""
+
+
+class DeferredRewardVecEnv(TransitionVecEnv):
+    """Record every raw transition; the learner's reward is 0 until `CriticOnRollout` writes
+    the critic's into the rollout buffer."""
+
+    def learner_rewards(self, obs: Tensor, next_obs: Tensor, true: np.ndarray) -> np.ndarray:
+        return np.zeros(len(true), dtype=np.float32)
+
+
+class CriticOnRollout(BaseCallback):
+    """At each rollout's end: the critic's steps on the rollout (recorded raw in `buffer`, whose
+    capacity is one rollout) against the expert, then the rollout's rewards from the updated
+    critic, then PPO's returns and advantages again; after `freeze_obs_norm_after` rollouts the
+    generator's observation statistics stop updating."""
+
+    def __init__(
+        self,
+        *,
+        config: WDAILCriticConfig,
+        reward_form: str,
+        demos: Demonstrations,
+        buffer: ReplayBuffer,
+        features: StateFeatures,
+        feature_dim: int,
+        normalizer: VecNormalize | None,
+        freeze_obs_norm_after: int,
+        run: Run,
+        device: torch.device | str,
+        seed: int,
+    ) -> None:
+        super().__init__()
+        self.config, self.reward_form, self.demos = config, reward_form, demos
+        self.buffer, self.features, self.run = buffer, features, run
+        self.normalizer, self.freeze_obs_norm_after = normalizer, freeze_obs_norm_after
+        self.device = torch.device(device)
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        second = buffer.actions.shape[1] if config.input == "state-action" else feature_dim
+        self.critic = WDAILCritic(feature_dim + second, config.hidden).to(self.device)
+        self.optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
+        self.rollouts = 0
+
+    def critic_input(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> Tensor:
+        """(N, D) critic inputs of raw transitions."""
+        second = (
+            torch.as_tensor(actions, dtype=torch.float32, device=self.device)
+            if self.config.input == "state-action"
+            else self.features(next_obs)
+        )
+        return torch.cat([self.features(obs), second], dim=1)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        c, count = self.config, self.buffer.capacity
+        assert self.buffer.size == count and self.buffer.position == 0, "one rollout per buffer"
+        data = (self.buffer.obs, self.buffer.actions, self.buffer.next_obs)
+        x_agent = self.critic_input(*(x.cpu().numpy() for x in data))
+        x_expert = self.critic_input(
+            self.demos.observations, self.demos.actions, self.demos.next_observations
+        )
+        rows: list[dict[str, float]] = []
+        for _ in range(c.warmup_steps if self.rollouts < c.warmup_rollouts else c.steps):
+            agent = draw_indices(count, c.batch_size, self.generator)
+            expert = draw_indices(len(x_expert), c.batch_size, self.generator)
+            loss, info = wdail_critic_loss(
+                self.critic, x_expert[expert], x_agent[agent], c.gp_coef, self.generator
+            )
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            rows.append(info)
+        with torch.no_grad():
+            rewards = wdail_reward(self.critic(x_agent), self.reward_form)
+        self.rollouts += 1
+        stats = {key: float(np.mean([row[key] for row in rows])) for key in rows[0]}
+        stats |= {"critic/reward": rewards.mean().item(), "critic/updates": float(self.rollouts)}
+        step = self.model.num_timesteps
+        check_finite(stats, f"critic update at step {step}")
+        self.run.log_train({"step": step, **stats})
+        rollout = self.model.rollout_buffer
+        rollout.rewards += rewards.cpu().numpy().reshape(rollout.rewards.shape)
+        rollout.compute_returns_and_advantage(
+            last_values=self.locals["values"], dones=self.locals["dones"]
+        )
+        if self.normalizer is not None and self.rollouts >= self.freeze_obs_norm_after:
+            self.normalizer.training = False  # the release: envs.venv.eval()
+
+
+def check_config(config: WDAILConfig) -> None:
+    """Refuse settings that cannot run, before the run starts."""
+    check_ppo(config.ppo, config.total_steps)
+    for name in ("batch_size", "steps", "warmup_steps"):
+        value = getattr(config.critic, name)
+        if not isinstance(value, int) or value <= 0:
+            raise UserError(f"critic.{name} must be a positive integer, got {value!r}")
+    if config.critic.warmup_rollouts < 0 or config.freeze_obs_norm_after < 0:
+        raise UserError("critic.warmup_rollouts and freeze_obs_norm_after must be >= 0")
+    if config.critic.input not in ("state-action", "state-pair"):
+        raise UserError("critic.input must be 'state-action' or 'state-pair'")
+    if config.reward_form not in REWARD_FORMS:
+        raise UserError(f"reward_form must be one of {', '.join(REWARD_FORMS)}")
+
+
+def run_wdail(config: WDAILConfig, run: Run, progress: bool, encoder: nn.Module | None) -> None:
+    """WDAIL with the critic seeing `encoder`(raw s) (ICVF), or normalized states if None."""
+    task = get_task(config.task)
+    check_config(config)
+    demos = expert_demonstrations(
+        task,
+        dataset_id=config.expert_dataset,
+        num_trajectories=config.num_trajectories,
+        subsample=config.subsample,
+        seed=config.seed,
+    )
+    assert config.ppo.n_envs is not None and config.ppo.rollout_steps is not None
+    buffer = ReplayBuffer(task.obs_dim, task.act_dim, config.ppo.rollout_steps, "cpu")
+    venv: VecEnv = DeferredRewardVecEnv(
+        make_venv(task, config.ppo.n_envs, config.seed), buffer, "cpu"
+    )
+    normalizer = None
+    if config.normalize_obs:
+        normalizer = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=10.0)
+        venv = normalizer
+    critic = CriticOnRollout(
+        config=config.critic,
+        reward_form=config.reward_form,
+        demos=demos,
+        buffer=buffer,
+        features=state_features(encoder, normalizer, config.device),
+        feature_dim=task.obs_dim if encoder is None else encoder.dim,
+        normalizer=normalizer,
+        freeze_obs_norm_after=config.freeze_obs_norm_after,
+        run=run,
+        device=config.device,
+        seed=config.seed + 1,
+    )
+    learner = make_ppo(config.ppo, venv, config.seed, config.device, config.linear_lr_decay)
+    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
+    evaluations = Evaluations(
+        config, task, run, bar, obs_filter=normalizer.normalize_obs if normalizer else None
+    )
+    learner.set_logger(
+        sb3_logger.Logger(None, [TrainLog(run, lambda: learner.num_timesteps, "PPO")])
+    )
+    rollouts = config.total_steps // config.ppo.rollout_steps
+    run.begin()
+    learner.learn(
+        total_timesteps=rollouts * config.ppo.rollout_steps,
+        callback=CallbackList([critic, EvaluateOnRollouts(evaluations, config.eval_every)]),
+    )
+    learner.logger.dump(learner.num_timesteps)  # the last update's losses
+    evaluations.sb3(learner.num_timesteps, learner.policy)
+    evaluations.finish()
+
+
+def state_features(
+    encoder: nn.Module | None, normalizer: VecNormalize | None, device: str
+) -> StateFeatures:
+    """What the critic sees of raw states: phi(s) with an encoder, else the states as the
+    generator sees them (normalized by its current statistics, or raw)."""
+    as_tensor = lambda x: torch.as_tensor(x, dtype=torch.float32, device=device)  # noqa: E731
+    if encoder is not None:
+        return lambda obs: embed(encoder, as_tensor(obs))
+    if normalizer is not None:
+        return lambda obs: as_tensor(normalizer.normalize_obs(obs))
+    return as_tensor
+
+
+def train_wdail(config: WDAILConfig, run: Run, progress: bool = True) -> None:
+    run_wdail(config, run, progress, encoder=None)
+
+
+def train_wdail_icvf(config: WDAILICVFConfig, run: Run, progress: bool = True) -> None:
+    encoder = encoder_for(config, get_task(config.task))
+    run_wdail(config, run, progress, encoder=encoder)
+
+
+register(
+    Method(
+        "wdail",
+        WDAILConfig,
+        train_wdail,
+        "WDAIL: Wasserstein critic on (s, a), exp(D) reward, PPO generator (B.4)",
+    )
+)
+register(
+    Method(
+        "wdail-icvf",
+        WDAILICVFConfig,
+        train_wdail_icvf,
+        "WDAIL whose critic sees frozen ICVF embeddings (Table 8)",
+    )
+)
