@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import copy
 import math
-from collections import defaultdict
 from dataclasses import dataclass
 from typing import Literal
 
@@ -43,17 +42,16 @@ from torch import Tensor, nn
 from baselines.common import draw_indices
 from lwail.buffer import ReplayBuffer
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
-from lwail.data.demos import expert_demonstrations
+from lwail.data.demos import demonstrations_for
 from lwail.encoders import Identity, embed, encoder_for
 from lwail.errors import UserError
 from lwail.evaluation import evaluate
 from lwail.methods import Method, register
 from lwail.nets import mlp
 from lwail.progress import Progress
-from lwail.runs import Run, TrainingDiverged, check_finite
+from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
 from lwail.tasks import Task, get_task
 from lwail.td3 import Batch
-from lwail.trainer import TRAIN_LOG_EVERY
 
 ValueLoss = Literal["v0", "value"]
 RELEASE_VALUES: dict[str, dict[str, object]] = {
@@ -305,13 +303,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
     config = resolve(config, task)
     check_config(config)
     run.record_config(to_dict(config))
-    demos = expert_demonstrations(
-        task,
-        dataset_id=config.expert_dataset,
-        num_trajectories=config.num_trajectories,
-        subsample=config.subsample,
-        seed=config.seed,
-    )
+    demos = demonstrations_for(config, task)
     device = torch.device(config.device)
     generator = torch.Generator(device=device).manual_seed(config.seed)
     env, eval_env = task.make_env(), task.make_env()
@@ -346,9 +338,9 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
 
     run.begin()
     stats = evaluation(0)
-    means: dict[str, list[float]] = defaultdict(list)
+    stats_log = TrainStats(run, "IQ-Learn update")
     obs, _ = env.reset(seed=config.seed)
-    episode_return, episode_returns = 0.0, []
+    episode_return = 0.0
     bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
     for step in range(1, config.total_steps + 1):
         action = np.clip(agent.act(as_tensor(obs))[0].cpu().numpy(), low, high)
@@ -359,7 +351,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
         episode_return += float(reward)
         obs = next_obs
         if terminated or truncated:
-            episode_returns.append(episode_return)
+            stats_log.episode(episode_return)
             episode_return = 0.0
             obs, _ = env.reset()
 
@@ -369,17 +361,8 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
                 expert_obs[i], expert_actions[i], expert_done, expert_next_obs[i], expert_done
             )
             info = agent.update(buffer.sample(config.batch_size, generator), expert)
-            for key, value in info.items():
-                means[key].append(value)
-
-        if step % TRAIN_LOG_EVERY == 0 and means:
-            row = {key: float(np.mean(values)) for key, values in means.items()}
-            check_finite(row, f"IQ-Learn update before step {step}")
-            if episode_returns:
-                row["train/episode_return"] = float(np.mean(episode_returns))
-            run.log_train({"step": step, **row})
-            means.clear()
-            episode_returns.clear()
+            stats_log.add(info)
+        stats_log.step(step)
 
         if step % config.eval_every == 0 or step == config.total_steps:
             stats = evaluation(step)

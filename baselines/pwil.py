@@ -35,7 +35,7 @@ import gymnasium as gym
 import numpy as np
 
 from lwail.config import OffPolicyConfig
-from lwail.data.demos import expert_demonstrations
+from lwail.data.demos import demonstrations_for
 from lwail.errors import UserError
 from lwail.methods import Method, register
 from lwail.rewards import EnvReward
@@ -140,13 +140,7 @@ def train_pwil(config: PWILConfig, run: Run, progress: bool = True) -> None:
         raise UserError(f"alpha and beta must be positive, got {config.alpha}, {config.beta}")
     if config.atoms not in ("state", "state-action"):
         raise UserError(f"atoms must be 'state' or 'state-action', not {config.atoms!r}")
-    demos = expert_demonstrations(
-        task,
-        dataset_id=config.expert_dataset,
-        num_trajectories=config.num_trajectories,
-        subsample=config.subsample,
-        seed=config.seed,
-    )
+    demos = demonstrations_for(config, task)
     use_actions = config.atoms == "state-action"
     atoms = (
         np.concatenate([demos.observations, demos.actions], axis=1)

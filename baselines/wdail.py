@@ -60,7 +60,7 @@ from baselines.common import (
 from lwail.buffer import ReplayBuffer
 from lwail.config import EncoderConfig, RunConfig
 from lwail.critic import gradient_penalty
-from lwail.data.demos import Demonstrations, expert_demonstrations
+from lwail.data.demos import Demonstrations, demonstrations_for
 from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
 from lwail.methods import Method, register
@@ -275,13 +275,7 @@ def run_wdail(config: WDAILConfig, run: Run, progress: bool, encoder: nn.Module 
     """WDAIL with the critic seeing `encoder`(raw s) (ICVF), or normalized states if None."""
     task = get_task(config.task)
     check_config(config)
-    demos = expert_demonstrations(
-        task,
-        dataset_id=config.expert_dataset,
-        num_trajectories=config.num_trajectories,
-        subsample=config.subsample,
-        seed=config.seed,
-    )
+    demos = demonstrations_for(config, task)
     assert config.ppo.n_envs is not None and config.ppo.rollout_steps is not None
     buffer = ReplayBuffer(task.obs_dim, task.act_dim, config.ppo.rollout_steps, "cpu")
     venv: VecEnv = DeferredRewardVecEnv(

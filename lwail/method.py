@@ -7,7 +7,7 @@ from typing import Any
 import torch
 
 from lwail.config import LWAILConfig
-from lwail.data.demos import expert_demonstrations
+from lwail.data.demos import demonstrations_for
 from lwail.encoders import encoder_for
 from lwail.methods import Method, register
 from lwail.rewards import WassersteinReward
@@ -22,13 +22,7 @@ def wasserstein_reward(
     """LWAIL's reward from a config with RunConfig's and EncoderConfig's fields and `critic`:
     expert pairs, frozen encoder, a fresh critic. Shared by LWAIL and LWAIL+PPO (Table 7), so
     the two differ only in the learner."""
-    demos = expert_demonstrations(
-        task,
-        dataset_id=config.expert_dataset,
-        num_trajectories=config.num_trajectories,
-        subsample=config.subsample,
-        seed=config.seed,
-    )
+    demos = demonstrations_for(config, task)
     return WassersteinReward(
         encoder=encoder_for(config, task),
         config=config.critic,

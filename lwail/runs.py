@@ -17,8 +17,11 @@ import math
 import platform
 import subprocess
 import time
+from collections import defaultdict
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from lwail.errors import UserError
 from lwail.io import write_json, write_text
@@ -168,3 +171,36 @@ class Run:
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
         self._status("failed", reason=reason)
+
+
+TRAIN_LOG_EVERY = 1000
+"""Env steps between rows of train.csv."""
+
+
+class TrainStats:
+    """Per-update stats and finished episodes' returns, averaged into one train.csv row every
+    `every` env steps; a non-finite mean stops the run (`what` names the update)."""
+
+    def __init__(self, run: Run, what: str, every: int = TRAIN_LOG_EVERY) -> None:
+        self.run, self.what, self.every = run, what, every
+        self.means: dict[str, list[float]] = defaultdict(list)
+        self.episode_returns: list[float] = []
+
+    def add(self, info: dict[str, float]) -> None:
+        for key, value in info.items():
+            self.means[key].append(value)
+
+    def episode(self, episode_return: float) -> None:
+        self.episode_returns.append(episode_return)
+
+    def step(self, step: int) -> None:
+        """After env step `step`: write the row if one is due."""
+        if step % self.every or not self.means:
+            return
+        row = {key: float(np.mean(values)) for key, values in self.means.items()}
+        check_finite(row, f"{self.what} before step {step}")
+        if self.episode_returns:
+            row["train/episode_return"] = float(np.mean(self.episode_returns))
+        self.run.log_train({"step": step, **row})
+        self.means.clear()
+        self.episode_returns.clear()

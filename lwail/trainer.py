@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import defaultdict
 from collections.abc import Callable
 
 import gymnasium as gym
@@ -23,11 +22,10 @@ from lwail.evaluation import evaluate
 from lwail.profiling import Stopwatch
 from lwail.progress import Progress
 from lwail.rewards import RewardSource
-from lwail.runs import Run, TrainingDiverged, check_finite
+from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
 from lwail.tasks import get_task
 from lwail.td3 import TD3
 
-TRAIN_LOG_EVERY = 1000
 TRUE_REWARD = "true_reward"
 """The info key where an env wrapper that replaces the reward keeps the env's own."""
 
@@ -91,9 +89,9 @@ def train_off_policy(
 
     run.begin()
     stats = evaluation(0)
-    means: dict[str, list[float]] = defaultdict(list)
+    stats_log = TrainStats(run, "TD3 update")
     obs, _ = env.reset(seed=config.seed)
-    episode_return, episode_returns = 0.0, []
+    episode_return = 0.0
     bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
     for step in range(1, config.total_steps + 1):
         watch.step(step)
@@ -118,7 +116,7 @@ def train_off_policy(
         episode_return += float(info.get(TRUE_REWARD, env_reward))
         obs = next_obs
         if terminated or truncated:
-            episode_returns.append(episode_return)
+            stats_log.episode(episode_return)
             episode_return = 0.0
             obs, _ = env.reset()
 
@@ -138,18 +136,8 @@ def train_off_policy(
                     batch = dataclasses.replace(batch, rewards=reward.batch_rewards(batch))
             with watch("td3"):
                 info = agent.update(batch)
-            for key, value in info.items():
-                means[key].append(value)
-            means["train/reward"].append(batch.rewards.mean().item())
-
-        if step % TRAIN_LOG_EVERY == 0 and means:
-            row = {key: float(np.mean(values)) for key, values in means.items()}
-            check_finite(row, f"TD3 update before step {step}")
-            if episode_returns:
-                row["train/episode_return"] = float(np.mean(episode_returns))
-            run.log_train({"step": step, **row})
-            means.clear()
-            episode_returns.clear()
+            stats_log.add({**info, "train/reward": batch.rewards.mean().item()})
+        stats_log.step(step)
 
         if step % config.eval_every == 0 or step == config.total_steps:
             stats = evaluation(step)

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lwail.data.store import Episode, load_episodes, local_dataset_ids
 from lwail.errors import UserError
 from lwail.tasks import Task
+
+if TYPE_CHECKING:
+    from lwail.config import RunConfig
 
 RELEASE_POOL = 10
 """The release takes its one expert episode as the best of the dataset's first 10."""
@@ -141,3 +145,14 @@ def expert_demonstrations(
     """Load the task's expert dataset and cut the demonstrations a run learns from."""
     episodes = load_episodes(expert_dataset_id(task, dataset_id), task)
     return make_demonstrations(episodes, num_trajectories, subsample, seed)
+
+
+def demonstrations_for(config: RunConfig, task: Task) -> Demonstrations:
+    """The demonstrations a run's config asks for (dataset, trajectories, subsampling, seed)."""
+    return expert_demonstrations(
+        task,
+        dataset_id=config.expert_dataset,
+        num_trajectories=config.num_trajectories,
+        subsample=config.subsample,
+        seed=config.seed,
+    )
