@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Learning check of issue 3: LWAIL and TD3-on-the-true-reward on Hopper at quick scale, seed 0,
-# one expert trajectory rolled out from the RL Zoo TQC expert in ../shared (not committed).
-# Usage: bash bench/learning_check.sh   (about an hour per run on one core of a 2-core machine)
-# Outputs: results/quick/{lwail,td3}/hopper/seed0/ and their console logs.
+# Learning checks of issues 3 and 5: LWAIL, TD3 on the true reward, BC and GAIL on Hopper at
+# quick scale, seed 0, one expert trajectory rolled out from the RL Zoo TQC expert in ../shared
+# (not committed). Usage: bash bench/learning_check.sh [METHOD ...]   (default: all four)
+# Outputs: results/quick/METHOD/hopper/seed0/ and their console logs under results/quick/logs/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 LWAIL=${LWAIL:-.venv/bin/lwail}
@@ -14,16 +14,16 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 logs=results/quick/logs
 mkdir -p "$logs"
 
-$LWAIL data random hopper --size 1000000 2>&1 | tee "$logs/data-random-hopper.log"
-$LWAIL data expert hopper --policy "$EXPERT" --episodes 10 --stochastic --overwrite \
-  2>&1 | tee "$logs/data-expert-hopper.log"
-$LWAIL icvf train hopper --scale quick --force 2>&1 | tee "$logs/icvf-hopper.log"
-what=${1:-both}
-if [ "$what" != td3 ]; then
-  $LWAIL train lwail --task hopper --seed 0 --scale quick --force \
-    2>&1 | tee "$logs/train-lwail-hopper-s0.log"
+# Data and encoder once; a rerun reuses them.
+if [ ! -e "$MINARI_DATASETS_PATH/lwail/hopper/expert-v0" ]; then
+  $LWAIL data random hopper --size 1000000 2>&1 | tee "$logs/data-random-hopper.log"
+  $LWAIL data expert hopper --policy "$EXPERT" --episodes 10 --stochastic \
+    2>&1 | tee "$logs/data-expert-hopper.log"
+  $LWAIL icvf train hopper --scale quick 2>&1 | tee "$logs/icvf-hopper.log"
 fi
-if [ "$what" != lwail ]; then
-  $LWAIL train td3 --task hopper --seed 0 --scale quick --force \
-    2>&1 | tee "$logs/train-td3-hopper-s0.log"
-fi
+# Methods to train, default all of issue 3's and issue 5's checks.
+methods=${*:-lwail td3 bc gail}
+for method in $methods; do
+  $LWAIL train "$method" --task hopper --seed 0 --scale quick --force --threads 1 \
+    2>&1 | tee "$logs/train-$method-hopper-s0.log"
+done
