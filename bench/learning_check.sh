@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Learning checks of issues 3 and 5: LWAIL, TD3 on the true reward, BC and GAIL on Hopper at
-# quick scale, seed 0, one expert trajectory rolled out from the RL Zoo TQC expert in ../shared
-# (not committed). Usage: bash bench/learning_check.sh [METHOD ...]   (default: all four)
+# Learning checks of issues 3, 5 and 6 on Hopper at quick scale, seed 0, one expert trajectory
+# rolled out from the RL Zoo TQC expert in ../shared (not committed).
+# Usage: bash bench/learning_check.sh [METHOD ...]
+#   default: lwail td3 bc gail (issues 3 and 5); issue 6's: pwil wdail iqlearn
 # Outputs: results/quick/METHOD/hopper/seed0/ and their console logs under results/quick/logs/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
