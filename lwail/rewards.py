@@ -84,9 +84,10 @@ class WassersteinReward:
     `update_every` pairs gathered since, against as many expert pairs.
 
     With `cache_capacity`, the frozen encoder's phi(s) and phi(s') of every stored transition
-    are kept by buffer position (`observe`), so scoring a replay batch with the current critic
-    costs one small MLP pass instead of two encoder passes: the same numbers as relabelling the
-    buffer, at a cost independent of its size. Only for frozen encoders.
+    are kept by buffer position (`observe`), and so is its reward with the critic version that
+    scored it: a replay batch re-scores only the transitions the current critic has not seen.
+    The same numbers as relabelling the whole buffer after every critic update, at a cost
+    bounded by what is sampled, not by the buffer's size. Only for frozen encoders.
     """
 
     learned = True
@@ -120,11 +121,16 @@ class WassersteinReward:
         if cache_capacity and self.online_update is None:
             self.phi_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
             self.phi_next_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
+            # each stored transition's reward and the critic version it was scored with
+            self.cached_reward = torch.zeros(cache_capacity, device=device)
+            self.scored_by = torch.full((cache_capacity,), -1, dtype=torch.long, device=device)
 
     def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
         if self.phi_obs is not None and self.phi_next_obs is not None:
-            self.phi_obs[index] = embed(self.encoder, obs)[0]
-            self.phi_next_obs[index] = embed(self.encoder, next_obs)[0]
+            phi_obs, phi_next = embed(self.encoder, torch.cat([obs, next_obs]))
+            self.phi_obs[index] = phi_obs
+            self.phi_next_obs[index] = phi_next
+            self.scored_by[index] = -1
 
     def _expert_pairs(self, count: int) -> tuple[Tensor, Tensor]:
         """`count` expert pairs: the set tiled to at least `count`, then drawn without
@@ -191,12 +197,19 @@ class WassersteinReward:
             )
 
     def batch_rewards(self, batch: Batch) -> Tensor:
+        """With the cache, only transitions not yet scored by the current critic are scored:
+        each at most once per critic update, whatever the buffer's size."""
         if self.phi_obs is None or self.phi_next_obs is None or batch.index is None:
             return self.pair_rewards(batch.obs, batch.next_obs)
-        with torch.no_grad():
-            return pseudo_reward(
-                self.critic, self.phi_obs[batch.index], self.phi_next_obs[batch.index]
-            )
+        index = batch.index
+        stale = index[self.scored_by[index] != self.updates]
+        if len(stale):
+            with torch.no_grad():
+                self.cached_reward[stale] = pseudo_reward(
+                    self.critic, self.phi_obs[stale], self.phi_next_obs[stale]
+                )
+            self.scored_by[stale] = self.updates
+        return self.cached_reward[index]
 
     def save(self, out: Path) -> None:
         """The final critic as `out/critic.pt` (a state dict; the report's heat map reads it)."""

@@ -164,4 +164,11 @@ def test_cached_embeddings_score_batches_like_encoding_them():
         cached.observe(buffer.position, as_row, as_row + 0.1)
         buffer.add(obs, np.zeros(1), 0.0, obs + 0.1, False)
     batch = buffer.sample(64, torch.Generator().manual_seed(1))
-    torch.testing.assert_close(cached.batch_rewards(batch), plain.batch_rewards(batch))
+    before = cached.batch_rewards(batch)
+    torch.testing.assert_close(before, plain.batch_rewards(batch))
+    # a critic update makes every cached reward stale: they are scored again, by the new critic
+    cached.fit(*buffer.recent(50), steps=5)
+    plain.critic.load_state_dict(cached.critic.state_dict())
+    after = cached.batch_rewards(batch)
+    assert torch.all(after != before)
+    torch.testing.assert_close(after, plain.batch_rewards(batch))
