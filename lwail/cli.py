@@ -1,6 +1,6 @@
-"""The `lwail` command: envs, data, icvf, expert, train, methods, suite, demo.
+"""The `lwail` command: envs, data, icvf, expert, train, methods, suite, report, demo.
 
-Bad input of any kind ends in one line `error: ...` on stderr and exit status 2, before
+Bad input of any kind ends in one line `lwail: error: ...` on stderr and exit status 2, before
 anything is written.
 """
 
@@ -155,9 +155,12 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    print("lwail demo: the end-to-end demo lands with issue 10; for now try")
+    print("lwail demo: the end-to-end demo is not built yet; meanwhile, from a clean clone:")
     print("  lwail envs")
-    print("  lwail train lwail --task hopper --scale smoke")
+    print("  lwail data expert hopper --policy PATH.zip --episodes 10   # an expert dataset")
+    print("  lwail train lwail --task hopper --scale smoke                # every phase, seconds")
+    print("  lwail suite run table5 --scale smoke --seeds 0 --tasks hopper")
+    print("  lwail report")
     return 0
 
 
