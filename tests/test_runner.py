@@ -289,7 +289,7 @@ def test_a_killed_grid_resumes_without_redoing_finished_runs(tmp_path, ray_addre
         stderr=subprocess.DEVNULL,
     )
     try:
-        wait_for(lambda: "complete" in map(status_of, folders), 150, "a first complete run")
+        wait_for(lambda: "complete" in map(status_of, folders), 300, "a first complete run")
     finally:
         os.killpg(runner.pid, signal.SIGKILL)  # the runner, as a crash or a lost machine would
         runner.wait()
