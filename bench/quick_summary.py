@@ -12,7 +12,8 @@ from pathlib import Path
 
 
 def main(root: Path) -> None:
-    print("| method | status | final score | mean of last 3 evals | best (step) | wall time |")
+    header = ["method", "status", "last evaluation (step)", "mean of last 3", "best (step)", "wall"]
+    print("| " + " | ".join(header) + " |")
     print("| --- | --- | --- | --- | --- | --- |")
     for status_file in sorted(root.glob("*/hopper/seed0/status.json")):
         run = status_file.parent
@@ -23,9 +24,9 @@ def main(root: Path) -> None:
         last = sum(row["normalized_score"] for row in curve[-3:]) / min(3, len(curve))
         print(
             f"| {run.parent.parent.name} | {status['status']} "
-            f"| {curve[-1]['normalized_score']:.1f} | {last:.1f} "
+            f"| {curve[-1]['normalized_score']:.1f} ({int(curve[-1]['step'])}) | {last:.1f} "
             f"| {best['normalized_score']:.1f} ({int(best['step'])}) "
-            f"| {status['wall_time_s'] / 60:.0f} min |"
+            f"| {curve[-1]['wall_time_s'] / 60:.0f} min |"
         )
 
 
