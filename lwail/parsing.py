@@ -5,16 +5,42 @@ annotations so that a field reads the same from either place.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from lwail.errors import UserError
 
 _SEED_PART = re.compile(r"^(\d+)(?:-(\d+))?$")
+
+
+def bounded(
+    cast: type[int] | type[float], minimum: float, strict: bool, what: str
+) -> Callable[[str], Any]:
+    """An argparse `type`: `cast(text)`, refused unless above `minimum` (or at it, when not
+    `strict`), with "expected <what>, got <text>"."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = cast(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if value < minimum or (strict and value == minimum):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
+        return value
+
+    return parse
+
+
+positive_int = bounded(int, 0, True, "a positive integer")
+non_negative_int = bounded(int, 0, False, "an integer >= 0")
+positive_number = bounded(float, 0, True, "a number > 0")
+non_negative_number = bounded(float, 0, False, "a number >= 0")
+seed = bounded(int, 0, False, "a seed >= 0")
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:

@@ -6,7 +6,13 @@ import argparse
 from pathlib import Path
 
 from lwail.errors import UserError
-from lwail.parsing import parse_seeds
+from lwail.parsing import (
+    non_negative_int,
+    non_negative_number,
+    parse_seeds,
+    positive_int,
+    positive_number,
+)
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -23,39 +29,8 @@ def _names(text: str) -> list[str]:
     return names
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
-
-
-def _positive_number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
-
-
-def _non_negative_number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return value
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `suite` command group; each leaf sets `func(args) -> int`."""
-    from lwail.cli import positive_int
 
     suite = subparsers.add_parser("suite", help="the paper's tables and figures as grids of runs")
     commands = suite.add_subparsers(dest="suite_command", required=True, metavar="COMMAND")
@@ -81,19 +56,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--num-cpus", type=positive_int, help="CPUs of a local Ray instance")
     p.add_argument(
         "--cpus-per-trial",
-        type=_positive_number,
+        type=positive_number,
         default=1.0,
         help="CPUs a trial holds (default 1; its torch threads: the whole CPUs)",
     )
     p.add_argument(
         "--gpus-per-trial",
-        type=_non_negative_number,
+        type=non_negative_number,
         default=0.0,
         help="GPUs a trial holds, fractions share one (default 0; above 0 it trains on cuda)",
     )
     p.add_argument(
         "--max-failures",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=2,
         help="retries of a trial that raises (default 2)",
     )

@@ -5,17 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from lwail.cli import main
-
-
-def run_cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        code = main(list(args))
-    except SystemExit as exc:  # argparse's own errors
-        code = int(exc.code or 0)
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+from helpers import run_cli
 
 
 def test_envs_lists_every_task(capsys):

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers import run_cli
 
-from lwail.cli import main
 from lwail.config import RunConfig
 from lwail.errors import UserError
 from lwail.methods import METHODS, Method, all_methods
@@ -140,15 +140,6 @@ def test_one_runner_per_suite_folder(tmp_path, fakes):
     with _locked(tmp_path / "grid/smoke"), pytest.raises(UserError, match="another lwail suite"):
         run_trials(trials, storage=tmp_path, executor="serial", stream=io.StringIO())
     assert not fakes
-
-
-def run_cli(capsys, *args: str) -> tuple[int, str, str]:
-    try:
-        code = main(list(args))
-    except SystemExit as exc:  # argparse's own errors
-        code = int(exc.code or 0)
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 def test_suite_list(capsys):
