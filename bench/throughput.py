@@ -6,9 +6,12 @@
   true reward.
 - `bare`: a plain PyTorch TD3 update loop (CleanRL style) on random data, no env: the
   practical ceiling of this machine.
+- `icvf`: ICVF pretraining (`train_icvf`: goal sampling from a random Hopper dataset, then the
+  update), beside `icvf-bare`, the same update on one pre-sampled batch: its ceiling.
 
 Only ratios within one run mean anything: absolute rates drift 2x with machine load.
-Usage: python bench/throughput.py [--threads 1] [--steps 4000] [--out bench/results]
+Usage: python bench/throughput.py [--threads 1] [--steps 4000] [--icvf-steps 500]
+       [--out bench/results]
 """
 
 from __future__ import annotations
@@ -167,10 +170,36 @@ def bare_updates(updates: int, obs_dim: int = 11, act_dim: int = 3) -> dict[str,
     return {"updates_per_s": updates / (time.perf_counter() - start)}
 
 
+def icvf_rates(steps: int) -> dict[str, float]:
+    """ICVF gradient steps per second: `train_icvf` as `lwail icvf train` runs it, and the same
+    update on one fixed batch (no sampling), each after 20 warm-up steps."""
+    from lwail.data.demos import transitions
+    from lwail.data.random import collect_random
+    from lwail.icvf import ICVF, GoalSampler, ICVFConfig, train_icvf
+
+    data = transitions(collect_random(get_task("hopper"), 20_000, seed=0))
+    arrays = (data.observations, data.next_observations, data.trajectory_ends)
+    config = ICVFConfig()
+    train_icvf(*arrays, 20, config, progress=False)
+    start = time.perf_counter()
+    train_icvf(*arrays, steps, config, progress=False)
+    loop = steps / (time.perf_counter() - start)
+    model = ICVF(data.observations.shape[1], config)
+    batch = GoalSampler(*arrays, config, np.random.default_rng(0), "cpu").sample(config.batch_size)
+    for _ in range(20):
+        model.update(batch)
+    start = time.perf_counter()
+    for _ in range(steps):
+        model.update(batch)
+    bare = steps / (time.perf_counter() - start)
+    return {"icvf_steps_per_s": loop, "icvf_bare_steps_per_s": bare}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--steps", type=int, default=4000, help="measured env steps per loop")
+    parser.add_argument("--icvf-steps", type=int, default=500, help="measured ICVF steps")
     parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -189,6 +218,12 @@ def main() -> int:
         after = bare_updates(args.steps)["updates_per_s"]
         print(f"bare TD3 update loop: {after:.1f} updates/s (again)", flush=True)
         bare = {"updates_per_s": (before + after) / 2, "before": before, "after": after}
+        icvf = icvf_rates(args.icvf_steps)
+        print(
+            f"ICVF pretraining:     {icvf['icvf_steps_per_s']:.1f} steps/s "
+            f"(same update, fixed batch: {icvf['icvf_bare_steps_per_s']:.1f})",
+            flush=True,
+        )
     result = {
         "threads": args.threads,
         "measured_steps": args.steps,
@@ -199,6 +234,9 @@ def main() -> int:
         "lwail_over_sb3": round(lwail["steps_per_s"] / sb3["steps_per_s"], 3),
         "lwail_over_bare": round(lwail["steps_per_s"] / bare["updates_per_s"], 3),
         "lwail_ms_per_step": lwail["ms_per_step"],
+        "icvf_steps_per_s": round(icvf["icvf_steps_per_s"], 1),
+        "icvf_bare_steps_per_s": round(icvf["icvf_bare_steps_per_s"], 1),
+        "icvf_over_bare": round(icvf["icvf_steps_per_s"] / icvf["icvf_bare_steps_per_s"], 3),
         "machine": {"host": platform.node(), "cpus": os.cpu_count(), "torch": torch.__version__},
         "commit": git_commit(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -208,6 +246,8 @@ def main() -> int:
         f"LWAIL / bare loop: {result['lwail_over_bare']:.2f} (target >= 0.85)",
         "LWAIL ms per step: "
         + ", ".join(f"{k} {v:.2f}" for k, v in sorted(lwail["ms_per_step"].items())),
+        f"ICVF / its bare update: {result['icvf_over_bare']:.2f} "
+        f"({result['icvf_steps_per_s']:.1f} vs {result['icvf_bare_steps_per_s']:.1f} steps/s)",
     ]
     print("\n".join(lines))
     out = Path(args.out)

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from lwail.errors import UserError
-from lwail.parsing import parse_set, positive_int, seed
+from lwail.parsing import parse_set, positive_int, seed, seed_range
 
 
 class Parser(argparse.ArgumentParser):
@@ -117,7 +117,7 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
 
 def cmd_icvf_train(args: argparse.Namespace) -> int:
     from lwail.config import SCALES, LWAILConfig, scaled
-    from lwail.encoders import icvf_encoder_path, train_task_encoder
+    from lwail.encoders import icvf_cache_path, train_task_encoder
     from lwail.tasks import get_task
 
     task = get_task(args.task)
@@ -126,7 +126,7 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
     size = args.dataset_size or SCALES[args.scale].get(
         "random_dataset_size", config.random_dataset_size
     )
-    out = Path(args.out) if args.out else icvf_encoder_path(task, steps, size, config.icvf)
+    out = Path(args.out) if args.out else icvf_cache_path(task, steps, size, config.icvf)
     if out.exists() and not args.force:
         raise UserError(f"{out} exists; pass --force to retrain or --out elsewhere")
     train_task_encoder(task, steps, size, config.icvf, out, args.device, args.seed)
@@ -135,19 +135,22 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    print("lwail demo: the end-to-end demo is not built yet; meanwhile, from a clean clone:")
-    print("  lwail envs")
-    print("  lwail data expert hopper --policy PATH.zip --episodes 10   # an expert dataset")
-    print("  lwail train lwail --task hopper --scale smoke                # every phase, seconds")
-    print("  lwail suite run table5 --scale smoke --seeds 0 --tasks hopper")
-    print("  lwail report")
+    from lwail.demo import DemoConfig, run_demo
+
+    fields = {k: getattr(args, k) for k in ("scale", "seeds", "expert", "results", "home")}
+    config = DemoConfig(
+        **{k: v for k, v in fields.items() if v is not None},
+        executor=args.executor,
+        num_cpus=args.num_cpus,
+    )
+    run_demo(config)
     return 0
 
 
 def add_budget_options(parser: argparse.ArgumentParser) -> None:
     """--seed, --scale, --steps, --device: what every training command takes."""
     parser.add_argument("--seed", type=seed, default=0)
-    parser.add_argument("--scale", default="paper", help="paper | quick | smoke")
+    parser.add_argument("--scale", default="paper", help="paper | quick | demo | smoke")
     parser.add_argument("--steps", type=positive_int, help="steps, overriding the scale's")
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
 
@@ -176,7 +179,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     commands.add_parser("envs", help="list the tasks").set_defaults(func=cmd_envs)
     commands.add_parser("methods", help="list the methods").set_defaults(func=cmd_methods)
-    commands.add_parser("demo", help="the end-to-end demo").set_defaults(func=cmd_demo)
+    demo = commands.add_parser(
+        "demo", help="the whole pipeline on hopper in minutes (random data, expert, ICVF, runs)"
+    )
+    demo.add_argument("--scale", help="the runs' budgets (default demo)")
+    demo.add_argument("--seeds", type=seed_range, help="e.g. 0-1 (default 0-1)")
+    demo.add_argument("--expert", type=Path, help="TD3 actor .pt (default experts/hopper-td3.pt)")
+    demo.add_argument("--results", type=Path, help="run folders and report (results/demo)")
+    demo.add_argument("--home", type=Path, help="the demo's data home (.cache/demo)")
+    demo.add_argument("--executor", default="ray", choices=["ray", "serial"])
+    demo.add_argument("--num-cpus", type=positive_int, help="CPUs of the local Ray instance")
+    demo.set_defaults(func=cmd_demo)
 
     train = commands.add_parser("train", help="train one method on one task and seed")
     train.add_argument("method")

@@ -1,7 +1,8 @@
 """Typed run configs with the paper's defaults, and the scales that shrink their budgets.
 
 A scale changes budgets (steps, evaluation episodes, pretraining lengths), never the algorithm:
-`paper` is the config's defaults, `quick` what a 2-core machine finishes in about an hour.
+`paper` is the config's defaults, `quick` what a 2-core machine finishes in about an hour,
+`demo` what `make demo` trains in a few minutes (learning starts, far from the paper's scores).
 `smoke` is for tests: it also shortens the warm-up and the critic schedule so that every phase
 of the loop runs within seconds. It exercises code paths and learns nothing.
 """
@@ -19,7 +20,7 @@ from lwail.errors import UserError, choose
 from lwail.icvf import ICVFConfig
 from lwail.td3 import TD3Config
 
-Scale = Literal["paper", "quick", "smoke"]
+Scale = Literal["paper", "quick", "demo", "smoke"]
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,14 @@ class LWAILConfig(OffPolicyConfig, EncoderConfig):
 SCALES: dict[str, dict[str, Any]] = {
     "paper": {},
     "quick": {"total_steps": 200_000, "icvf_steps": 20_000, "pwdice.epochs": 20},
+    "demo": {
+        "total_steps": 30_000,
+        "eval_every": 3_000,
+        "eval_episodes": 5,
+        "icvf_steps": 2_000,
+        "random_dataset_size": 50_000,
+        "pwdice.epochs": 1,
+    },
     "smoke": {
         "total_steps": 1500,
         "eval_every": 500,

@@ -1,7 +1,8 @@
 """What LWAIL's critic sees: a state encoder phi, chosen by name or path.
 
-`auto` is the task's ICVF phi: a committed one under `encoders/` if the project ships it, else
-one cached under `.cache/encoders/`, else trained now on the task's random dataset and cached.
+`auto` is the task's ICVF phi: one cached under `.cache/encoders/` at the run's ICVF budget if
+the user trained it, else the one the project ships under `encoders/`, else one trained now on
+the task's random dataset and cached.
 `none` is the identity (raw states); `pwdice` and `curl` are Table 5's contrastive embeddings
 (`lwail.contrastive`). A path loads any saved phi, the authors' included.
 """
@@ -34,13 +35,18 @@ class Identity(nn.Module):
         return obs
 
 
-def icvf_encoder_path(task: Task, steps: int, dataset_size: int, config: ICVFConfig) -> Path:
-    """Where `auto` looks: the bundled encoder first, then the cache entry for this budget."""
-    bundled = BUNDLED_ENCODERS / f"{task.name}-icvf.pt"
-    if bundled.is_file():
-        return bundled
+def icvf_cache_path(task: Task, steps: int, dataset_size: int, config: ICVFConfig) -> Path:
+    """The cache entry of an ICVF phi trained at this budget (`lwail icvf train` writes it)."""
     tag = f"icvf-{steps}steps-{dataset_size}random-{'x'.join(map(str, config.hidden))}"
     return cache_dir() / "encoders" / task.name / f"{tag}.pt"
+
+
+def icvf_encoder_path(task: Task, steps: int, dataset_size: int, config: ICVFConfig) -> Path:
+    """Where `auto` looks: one cached at exactly this budget (the user trained it), else the
+    bundled one (`encoders/<task>-icvf.pt`), else the cache entry, to be trained."""
+    cached = icvf_cache_path(task, steps, dataset_size, config)
+    bundled = BUNDLED_ENCODERS / f"{task.name}-icvf.pt"
+    return bundled if bundled.is_file() and not cached.is_file() else cached
 
 
 def train_task_encoder(

@@ -61,6 +61,14 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return tuple(sorted(seeds))
 
 
+def seed_range(text: str) -> tuple[int, ...]:
+    """`parse_seeds` as an argparse type (`--seeds 0-4`)."""
+    try:
+        return parse_seeds(text)
+    except UserError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def field_hint(config: Any, key: str) -> Any:
     """The type annotation of `key` (dotted for nested configs) in the dataclass `config`."""
     target: Any = config

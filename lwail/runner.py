@@ -47,6 +47,9 @@ OBJECT_STORE_BYTES = 200 * 1024**2
 RAYLET_WAIT_S = 120
 """How long Ray's processes wait on the raylet (Ray's default, 30 s, was too short on a loaded
 2-core machine)."""
+WORKER_NICENESS = 0
+"""Ray starts its workers at niceness 15, where any other busy process (a training in another
+shell) starves a trial to a few percent of a core: trials are the work, so they run at 0."""
 AUTH_ENV = ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")
 DATA_ENV = ("MINARI_DATASETS_PATH", "LWAIL_CACHE")
 """Where data and encoders live, passed to every trial as the driver sees them."""
@@ -277,10 +280,10 @@ def start_ray(
     runs (a test's) is used as it is.
 
     Local instance: no dashboard, no usage stats, a 200 MB object store, session files under
-    RAY_TEMP_DIR, a longer raylet wait, and token authentication with a token made for this
-    process and its children, so that Ray does not write ~/.ray/auth_token. A user's own
-    RAY_AUTH_* settings are left alone; joining a cluster with RAY_AUTH_TOKEN (or _PATH) set
-    turns token mode on, without which Ray would not send it."""
+    RAY_TEMP_DIR, a longer raylet wait, workers at normal priority, and token authentication with
+    a token made for this process and its children, so that Ray does not write
+    ~/.ray/auth_token. A user's own RAY_AUTH_* settings are left alone; joining a cluster with
+    RAY_AUTH_TOKEN (or _PATH) set turns token mode on, without which Ray would not send it."""
     imported = sys.modules.get("ray")
     if imported is not None and imported.is_initialized():
         return False
@@ -311,7 +314,10 @@ def start_ray(
             include_dashboard=False,
             object_store_memory=OBJECT_STORE_BYTES,
             _temp_dir=str(RAY_TEMP_DIR),
-            _system_config={"raylet_start_wait_time_s": RAYLET_WAIT_S},
+            _system_config={
+                "raylet_start_wait_time_s": RAYLET_WAIT_S,
+                "worker_niceness": WORKER_NICENESS,
+            },
             **quiet,
         )
     except Exception as exc:

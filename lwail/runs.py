@@ -14,6 +14,7 @@ import csv
 import io
 import json
 import math
+import os
 import platform
 import subprocess
 import time
@@ -64,6 +65,7 @@ def machine() -> dict[str, Any]:
         "python": platform.python_version(),
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
+        "niceness": os.nice(0),  # a run at 15 (Ray's default for workers) starves beside others
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
     }
 

@@ -9,17 +9,10 @@ from lwail.errors import UserError
 from lwail.parsing import (
     non_negative_int,
     non_negative_number,
-    parse_seeds,
     positive_int,
     positive_number,
+    seed_range,
 )
-
-
-def _seeds(text: str) -> tuple[int, ...]:
-    try:
-        return parse_seeds(text)
-    except UserError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _names(text: str) -> list[str]:
@@ -40,8 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = commands.add_parser("run", help="run a suite's grid (resumes: complete runs are kept)")
     p.add_argument("name", help="a suite (lwail suite list) or the path of a suite .toml file")
-    p.add_argument("--scale", help="paper | quick | smoke (default: the suite's, paper)")
-    p.add_argument("--seeds", type=_seeds, help="e.g. 0-4, 0,2,5 or 3 (default: the suite's)")
+    p.add_argument("--scale", help="paper | quick | demo | smoke (default: the suite's, paper)")
+    p.add_argument("--seeds", type=seed_range, help="e.g. 0-4, 0,2,5 or 3 (default: the suite's)")
     p.add_argument("--methods", type=_names, help="only the rows of these methods (a,b)")
     p.add_argument("--tasks", type=_names, help="only these tasks (a,b)")
     p.add_argument("--rows", type=_names, help="only these rows, by label or slug (a,b)")

@@ -36,7 +36,7 @@ SUITE_KEYS = {
     "columns": "the paper's column headers, one per task (optional)",
     "average": "whether the paper's table has an Average column (default false)",
     "seeds": "seed range, e.g. 0-4 (default 0-4)",
-    "scale": "paper | quick | smoke (default paper)",
+    "scale": "paper | quick | demo | smoke (default paper)",
     "note": "free text for the report (optional)",
     "curves": "curve.csv columns a figure plots (optional)",
     "rows": "the paper's rows, [[rows]] tables",

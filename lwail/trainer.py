@@ -37,13 +37,15 @@ def train_off_policy(
     progress: bool = True,
     watch: Stopwatch | None = None,
     env_wrapper: Callable[[gym.Env], gym.Env] | None = None,
+    on_evaluation: Callable[[int, dict[str, float], TD3], None] | None = None,
 ) -> TD3:
     """Train TD3 for `config.total_steps` env steps on `reward`; log into `run`.
 
     `watch` (benchmarks) times the loop's parts: env, act, reward, critic, relabel, td3.
     `env_wrapper` wraps the training env only (never the evaluation env): PWIL's wrapper
     replaces the reward by its own and keeps the true one in `info[TRUE_REWARD]`, which the
-    logged training episode returns then count.
+    logged training episode returns then count. `on_evaluation(step, stats, agent)` runs after
+    each evaluation (the expert trainer keeps its best actor with it).
     """
     watch = watch or Stopwatch()
     task = get_task(config.task)
@@ -85,6 +87,8 @@ def train_off_policy(
         )
         check_finite(stats, f"evaluation at step {step}")
         run.log_eval({"step": step, **stats})
+        if on_evaluation is not None:
+            on_evaluation(step, stats, agent)
         return stats
 
     run.begin()

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import pandas as pd
 import pytest
+import torch
 from helpers import run_cli
 
 
@@ -67,6 +70,23 @@ def test_expert_train_saves_a_policy_that_records_a_dataset(capsys, tmp_path):
         "--out", str(policy),
     )  # fmt: skip
     assert code == 0 and policy.is_file()
+    # The file holds the actor of the best evaluation, which replays to that evaluation's return.
+    from lwail.evaluation import evaluate
+    from lwail.tasks import get_task
+    from lwail.td3 import load_actor
+
+    actor, meta = load_actor(policy)
+    curve = pd.read_csv(Path(meta["run"]) / "curve.csv")
+    best = curve.loc[curve["return"].idxmax()]
+    assert (meta["best_step"], meta["best_return"]) == (best["step"], best["return"])
+    task = get_task("hopper")
+
+    def act(obs):
+        with torch.no_grad():
+            return actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+
+    replay = evaluate(act, task.make_env(), task, episodes=2, seed=100)
+    assert replay["return"] == pytest.approx(meta["best_return"], rel=1e-5)
     code, _, err = run_cli(
         capsys, "data", "expert", "hopper", "--policy", str(policy), "--episodes", "2",
         "--id", "lwail/hopper/td3-smoke-v0",

@@ -1,9 +1,10 @@
-"""ICVF: loss pieces, goal sampling, a chain it must order, and encoder files."""
+"""ICVF: loss pieces, goal sampling, a chain it must order, encoder files, the bundled ones."""
 
 import numpy as np
 import pytest
 import torch
 
+from lwail.encoders import BUNDLED_ENCODERS
 from lwail.errors import UserError
 from lwail.icvf import (
     GoalSampler,
@@ -14,6 +15,7 @@ from lwail.icvf import (
     save_encoder,
     train_icvf,
 )
+from lwail.tasks import get_task
 
 
 def test_expectile_loss_weights_by_advantage_sign():
@@ -87,3 +89,29 @@ def test_corrupt_or_foreign_encoder_files_are_refused(tmp_path):
         load_encoder(tmp_path / "other.pt")
     with pytest.raises(UserError, match="does not exist"):
         load_encoder(tmp_path / "missing.pt")
+
+
+def test_auto_prefers_a_cache_at_the_run_budget_then_the_bundled_encoder(tmp_path, monkeypatch):
+    import lwail.encoders as encoders
+
+    task, config = get_task("hopper"), ICVFConfig()
+    monkeypatch.setenv("LWAIL_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(encoders, "BUNDLED_ENCODERS", tmp_path / "bundled")
+    cached = encoders.icvf_cache_path(task, 100, 3000, config)
+    assert encoders.icvf_encoder_path(task, 100, 3000, config) == cached  # nothing: train here
+    save_encoder(Phi(11), tmp_path / "bundled" / "hopper-icvf.pt", {})
+    assert encoders.icvf_encoder_path(task, 100, 3000, config).parent == tmp_path / "bundled"
+    save_encoder(Phi(11), cached, {})
+    assert encoders.icvf_encoder_path(task, 100, 3000, config) == cached
+    assert encoders.icvf_encoder_path(task, 200, 3000, config).parent == tmp_path / "bundled"
+
+
+@pytest.mark.parametrize("name", ["hopper", "halfcheetah", "walker2d", "ant"])
+def test_the_bundled_encoders_load_and_say_how_they_were_made(name):
+    path = BUNDLED_ENCODERS / f"{name}-icvf.pt"
+    task = get_task(name)
+    phi = load_encoder(path, task.obs_dim)
+    assert phi(torch.zeros(2, task.obs_dim)).shape == (2, 256)
+    meta = torch.load(path, weights_only=True)["metadata"]
+    assert meta["task"] == name and meta["dataset"].startswith(f"lwail/{name}/random-")
+    assert meta["steps"] >= 20_000 and meta["final_loss"] is not None

@@ -234,6 +234,7 @@ def test_a_grid_on_ray_where_one_trial_raises(tmp_path, ray_address):
     config = json.loads((done / "config.json").read_text())
     assert config["labels"] == {"suite": "ray", "row": "TD3", "scale": "smoke"}
     assert config["machine"]["threads"] == 1
+    assert config["machine"]["niceness"] == 0  # not Ray's 15, which others' work starves
 
 
 def wait_for(condition, timeout: float, what: str) -> None:
@@ -301,3 +302,35 @@ def test_a_killed_grid_resumes_without_redoing_finished_runs(tmp_path, ray_addre
     for folder in folders:
         assert status_of(folder) == "complete"
         assert pd.read_csv(folder / "curve.csv")["step"].tolist() == [0, 300, 600]
+
+
+@pytest.mark.slow
+def test_the_demo_runs_end_to_end_with_the_bundled_expert(capsys, tmp_path, ray_address):
+    results, home = tmp_path / "results", tmp_path / "home"
+    args = ["demo", "--scale", "smoke", "--results", str(results), "--home", str(home)]
+    code, out, err = run_cli(capsys, *args)
+    assert code == 0, err
+    assert out.strip().splitlines()[-1].endswith(f"report: {results}/report/REPORT.md "
+                                                 f"({results}/report/REPORT.pdf)")  # fmt: skip
+    record = json.loads((results / "demo.json").read_text())
+    assert record["runs"]["complete"] == 6 and len(record["steps_s"]) == 5
+    report = (results / "report" / "REPORT.md").read_text()
+    assert "Demo: LWAIL, BC and GAIL on Hopper" in report
+    assert list((results / "report" / "figures").glob("demo-smoke-curves.*"))
+    # LWAIL used the ICVF the demo trained in its own home, on the bundled expert's episode.
+    config = json.loads((results / "demo/smoke/lwail/hopper/seed1/config.json").read_text())
+    assert config["config"]["encoder_path"].startswith(str(home / "encoders"))
+    meta = json.loads((home / "minari/lwail/hopper/expert-v0/metadata.json").read_text())
+    assert meta["lwail"]["policy"].endswith("experts/hopper-td3.pt")
+    assert os.environ["LWAIL_CACHE"] != str(home)  # the data home is restored afterwards
+    # A rerun keeps every run and remakes the report.
+    code, out, _ = run_cli(capsys, *args)
+    assert code == 0 and "6 complete already, 0 to run" in out
+
+
+def test_the_demo_refuses_a_missing_expert_and_writes_nothing(capsys, tmp_path):
+    code, _, err = run_cli(
+        capsys, "demo", "--expert", str(tmp_path / "none.pt"), "--results", str(tmp_path / "r")
+    )
+    assert code == 2 and err.count("\n") == 1 and "no expert policy at" in err
+    assert not (tmp_path / "r").exists()

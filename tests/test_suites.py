@@ -30,7 +30,7 @@ APPENDIX = {
 
 
 def test_there_is_one_suite_per_table_and_figure_of_the_appendix():
-    assert sorted(suite_names()) == sorted(APPENDIX)
+    assert sorted(suite_names()) == sorted([*APPENDIX, "demo"])  # and `make demo`'s own
 
 
 @pytest.mark.parametrize("name", sorted(APPENDIX))
@@ -194,7 +194,7 @@ def test_bad_options_are_refused_when_the_grid_is_planned(tmp_path):
 
 
 def test_unknown_suites_and_files(tmp_path):
-    with pytest.raises(UserError, match="unknown suite 'table99'; valid: figure8, figure9"):
+    with pytest.raises(UserError, match="unknown suite 'table99'; valid: demo, figure8, figure9"):
         load_suite("table99")
     with pytest.raises(UserError, match="cannot read suite file"):
         load_suite(str(tmp_path / "none.toml"))

@@ -49,7 +49,7 @@ DEFAULT_RESULTS = PROJECT_ROOT / "results"
 DEFAULT_OUT = PROJECT_ROOT / "report" / "out"
 TITLE = "LWAIL reproduction report"
 MUJOCO = ("hopper", "halfcheetah", "walker2d", "ant")
-SCALE_ORDER = ("paper", "quick", "smoke")
+SCALE_ORDER = ("paper", "quick", "demo", "smoke")
 RC = {"pdf.fonttype": 42, "ps.fonttype": 42, "font.size": 8, "axes.titlesize": 9}
 """TrueType fonts in PDFs, so that their text can be searched and extracted."""
 

@@ -1,0 +1,166 @@
+"""`lwail demo` (`make demo`): the whole pipeline on Hopper in minutes, offline.
+
+1. a small random dataset, the task-agnostic data ICVF learns from;
+2. one expert demonstration, recorded from the bundled TD3 expert (`experts/hopper-td3.pt`);
+3. a short ICVF pretraining on that random data, which LWAIL's `auto` encoder then finds;
+4. the `demo` suite (LWAIL, BC and GAIL, two seeds) through the runner's Ray executor;
+5. the demo report: Markdown, PDF and figures.
+
+Data and encoders live in a private home (`.cache/demo/`), so the demo neither reads nor
+alters the user's datasets, and works on a machine that has downloaded nothing. A rerun keeps
+what is complete (datasets, encoder, runs) and rebuilds the report.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from lwail.errors import UserError
+from lwail.paths import PROJECT_ROOT, cache_dir
+
+if TYPE_CHECKING:
+    from lwail.tasks import Task
+
+BUNDLED_EXPERT = PROJECT_ROOT / "experts" / "hopper-td3.pt"
+DEMO_SUITE = "demo"
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """What the demo runs and where it writes; the budgets are the scale's."""
+
+    scale: str = "demo"
+    seeds: tuple[int, ...] = (0, 1)
+    expert: Path = BUNDLED_EXPERT
+    """A TD3 actor file (`lwail expert train`); one deterministic episode is the demonstration."""
+    results: Path = PROJECT_ROOT / "results" / "demo"
+    """Run folders (`<results>/demo/<scale>/...`), `report/` and `demo.json` (step times)."""
+    home: Path = field(default_factory=lambda: cache_dir() / "demo")
+    """The private data home: Minari datasets under `minari/`, encoders under `encoders/`."""
+    executor: str = "ray"
+    num_cpus: int | None = None
+
+
+class Steps:
+    """Prints each step as it starts and ends, with its time; keeps the times for demo.json."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.times: dict[str, float] = {}
+        self.started = time.perf_counter()
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        print(f"[{len(self.times) + 1}/{self.total}] {name} ...", flush=True)
+        start = time.perf_counter()
+        yield
+        self.times[name] = round(time.perf_counter() - start, 1)
+        print(f"[{len(self.times)}/{self.total}] {name}: {self.times[name]:.1f} s", flush=True)
+
+    @property
+    def elapsed(self) -> float:
+        return round(time.perf_counter() - self.started, 1)
+
+
+def run_demo(config: DemoConfig) -> Path:
+    """Run every step; returns the report's Markdown path. Raises UserError on bad input and
+    when a trial failed (after the report of the others is written)."""
+    from lwail.config import LWAILConfig, scaled
+    from lwail.data.random import random_dataset
+    from lwail.encoders import icvf_cache_path, train_task_encoder
+    from lwail.io import write_json
+    from lwail.report.build import build_report
+    from lwail.runner import run_trials
+    from lwail.runs import git_commit, machine
+    from lwail.suites import load_suite, plan
+    from lwail.tasks import get_task
+
+    if not config.expert.is_file():
+        raise UserError(
+            f"no expert policy at {config.expert}; the bundled one is {BUNDLED_EXPERT}, "
+            "made by `lwail expert train hopper` (see experts/README.md)"
+        )
+    suite = load_suite(DEMO_SUITE)
+    (task,) = (get_task(name) for name in suite.tasks)
+    # The trials check their config when planned: bad seeds or scale fail before any work.
+    trials = plan(suite, scale=config.scale, seeds=config.seeds, storage=config.results)
+    encoder = scaled(LWAILConfig(task=task.name), config.scale)
+    steps = Steps(total=5)
+    with data_home(config.home):
+        with steps(f"random dataset ({encoder.random_dataset_size} steps of {task.name})"):
+            size = encoder.random_dataset_size
+            random_id = random_dataset(task, size=size, seed=0, progress=True)
+        with steps(f"expert demonstration (1 episode of {config.expert.name})"):
+            print(f"  {record_demonstration(task, config.expert)}")
+        with steps(f"ICVF pretraining ({encoder.icvf_steps} steps on {random_id})"):
+            path = icvf_cache_path(task, encoder.icvf_steps, size, encoder.icvf)
+            if not path.is_file():
+                train_task_encoder(task, encoder.icvf_steps, size, encoder.icvf, path)
+            print(f"  encoder: {path}")
+        with steps(f"{len(trials)} runs: {', '.join(r.label for r in suite.rows)} x seeds"):
+            summary = run_trials(
+                trials, storage=config.results, executor=config.executor, num_cpus=config.num_cpus
+            )
+    with steps("report"):
+        built = build_report(config.results, config.results / "report", DEMO_SUITE)
+
+    record: dict[str, Any] = {
+        "command": "lwail demo",
+        "scale": config.scale,
+        "seeds": list(config.seeds),
+        "expert": str(config.expert),
+        "commit": git_commit(),
+        "machine": machine(),
+        "steps_s": steps.times,
+        "wall_time_s": steps.elapsed,
+        "runs": summary["counts"],
+    }
+    write_json(config.results / "demo.json", record)
+    print(f"demo done in {steps.elapsed / 60:.1f} min; report: {built.markdown} ({built.pdf})")
+    counts = summary["counts"]
+    if counts["failed"] or counts["unfinished"]:
+        raise UserError(
+            f"{counts['failed']} demo runs failed and {counts['unfinished']} did not finish; "
+            f"see {config.results / DEMO_SUITE / config.scale / 'summary.json'}"
+        )
+    return built.markdown
+
+
+def record_demonstration(task: Task, expert: Path) -> str:
+    """The demo's expert dataset (`lwail/<task>/expert-v0` in the demo home): one deterministic
+    episode of `expert`, recorded unless this expert's is already there."""
+    from lwail.data.experts import record_expert
+    from lwail.data.store import dataset_metadata, local_dataset_ids
+
+    dataset_id = f"lwail/{task.name}/expert-v0"
+    if dataset_id in local_dataset_ids():
+        made = dataset_metadata(dataset_id).get("lwail", {})
+        if made.get("policy") == str(expert):
+            return f"kept {dataset_id}: return {made['mean_return']:.1f}"
+    _, returns = record_expert(
+        task, str(expert), episodes=1, deterministic=True, seed=0, overwrite=True
+    )
+    score = task.normalized_score(returns[0])
+    return f"{dataset_id}: return {returns[0]:.1f} (normalized {score:.1f})"
+
+
+@contextmanager
+def data_home(home: Path) -> Iterator[None]:
+    """Point the data layer (and, through the runner, every trial) at `home`, then restore."""
+    names = {"LWAIL_CACHE": home, "MINARI_DATASETS_PATH": home / "minari"}
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ.update({name: str(path) for name, path in names.items()})
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
