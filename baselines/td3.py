@@ -22,13 +22,22 @@ def train_td3_sigmoid(config: OffPolicyConfig, run: Run, progress: bool = True) 
     train_off_policy(config, SigmoidEnvReward(), run, progress)
 
 
-register(Method("td3", OffPolicyConfig, train_td3, "TD3 on the true reward (Table 10)"))
+register(
+    Method(
+        "td3",
+        OffPolicyConfig,
+        train_td3,
+        "TD3 on the true reward (Table 10)",
+        reward=lambda config, run: EnvReward(),
+    )
+)
 register(
     Method(
         "td3-sigmoid",
         OffPolicyConfig,
         train_td3_sigmoid,
         "TD3 on sigmoid(true reward) (Table 10)",
+        reward=lambda config, run: SigmoidEnvReward(),
     )
 )
 

@@ -6,11 +6,13 @@
   true reward.
 - `bare`: a plain PyTorch TD3 update loop (CleanRL style) on random data, no env: the
   practical ceiling of this machine.
+- `lwail --seeds`: the same loop training `--seeds` seeds in one process (stacked TD3
+  updates), per seed beside the separate loop above.
 - `icvf`: ICVF pretraining (`train_icvf`: goal sampling from a random Hopper dataset, then the
   update), beside `icvf-bare`, the same update on one pre-sampled batch: its ceiling.
 
 Only ratios within one run mean anything: absolute rates drift 2x with machine load.
-Usage: python bench/throughput.py [--threads 1] [--steps 4000] [--icvf-steps 500]
+Usage: python bench/throughput.py [--threads 1] [--steps 4000] [--seeds 5] [--icvf-steps 500]
        [--out bench/results]
 """
 
@@ -24,6 +26,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -40,14 +43,16 @@ from lwail.profiling import Stopwatch  # noqa: E402
 from lwail.rewards import WassersteinReward  # noqa: E402
 from lwail.runs import Run, git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
-from lwail.trainer import train_off_policy  # noqa: E402
+from lwail.trainer import train_off_policy, train_off_policy_seeds  # noqa: E402
 
 WARMUP = 10_000
 """The paper's uniform-random phase; the critic has pretrained (step 4000) before it ends."""
 
 
-def lwail_loop(steps: int, workdir: Path) -> dict[str, float]:
-    """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times."""
+def lwail_loop(steps: int, workdir: Path, seeds: int = 1) -> dict[str, Any]:
+    """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times;
+    with `seeds` > 1, that many seeds in one process (`train_off_policy_seeds`), whose rate is
+    env steps per second summed over the seeds."""
     from lwail.data.demos import expert_demonstrations
     from lwail.data.random import random_dataset
     from lwail.encoders import encoder_for
@@ -59,30 +64,40 @@ def lwail_loop(steps: int, workdir: Path) -> dict[str, float]:
     save_encoder(Phi(task.obs_dim), encoder_path, {"purpose": "benchmark"})
     expert_id = random_dataset(task, size=2000, seed=1)
     method = get_method("lwail")
-    config = method.config(
-        "paper",
-        task="hopper",
-        total_steps=WARMUP + steps,
-        eval_every=10 * (WARMUP + steps),
-        eval_episodes=1,
-        encoder=str(encoder_path),
-        expert_dataset=expert_id,
-    )
+    configs = [
+        method.config(
+            "paper",
+            task="hopper",
+            seed=seed,
+            total_steps=WARMUP + steps,
+            eval_every=10 * (WARMUP + steps),
+            eval_episodes=1,
+            encoder=str(encoder_path),
+            expert_dataset=expert_id,
+        )
+        for seed in range(seeds)
+    ]
     demos = expert_demonstrations(task, expert_id)
-    reward = WassersteinReward(
-        encoder=encoder_for(config, task),
-        config=config.critic,
-        expert_obs=demos.observations,
-        expert_next_obs=demos.next_observations,
-        learning_starts=config.learning_starts,
-        device="cpu",
-        generator=torch.Generator().manual_seed(1),
-        cache_capacity=config.total_steps,
-    )
+    rewards = [
+        WassersteinReward(
+            encoder=encoder_for(config, task),
+            config=config.critic,
+            expert_obs=demos.observations,
+            expert_next_obs=demos.next_observations,
+            learning_starts=config.learning_starts,
+            device="cpu",
+            generator=torch.Generator().manual_seed(config.seed + 1),
+            cache_capacity=config.total_steps,
+        )
+        for config in configs
+    ]
     watch = Stopwatch(enabled=True, start_at=WARMUP + 1)
-    run = Run(workdir / "run", "lwail", {}, force=True)
-    train_off_policy(config, reward, run, progress=False, watch=watch)
-    rate = watch.steps / watch.elapsed
+    runs = [Run(workdir / f"run{seeds}-{c.seed}", "lwail", {}, force=True) for c in configs]
+    if seeds == 1:
+        train_off_policy(configs[0], rewards[0], runs[0], progress=False, watch=watch)
+    else:
+        train_off_policy_seeds(configs, rewards, runs, progress=False, watch=watch)
+    rate = watch.steps * seeds / watch.elapsed
     sections = {k: v / watch.steps * 1e3 for k, v in watch.totals.items()}
     sections["other"] = watch.elapsed / watch.steps * 1e3 - sum(sections.values())
     return {"steps_per_s": rate, "ms_per_step": {k: round(v, 3) for k, v in sections.items()}}
@@ -200,6 +215,7 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--steps", type=int, default=4000, help="measured env steps per loop")
     parser.add_argument("--icvf-steps", type=int, default=500, help="measured ICVF steps")
+    parser.add_argument("--seeds", type=int, default=5, help="seeds of the batched-seeds loop")
     parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -215,6 +231,12 @@ def main() -> int:
         print(f"SB3 TD3:              {sb3['steps_per_s']:.1f} env steps/s", flush=True)
         lwail = lwail_loop(args.steps, Path(tmp))
         print(f"LWAIL loop:           {lwail['steps_per_s']:.1f} env steps/s", flush=True)
+        batched = lwail_loop(args.steps // args.seeds, Path(tmp), seeds=args.seeds)
+        print(
+            f"LWAIL, {args.seeds} seeds in one process: {batched['steps_per_s']:.1f} env steps/s "
+            "summed over the seeds",
+            flush=True,
+        )
         after = bare_updates(args.steps)["updates_per_s"]
         print(f"bare TD3 update loop: {after:.1f} updates/s (again)", flush=True)
         bare = {"updates_per_s": (before + after) / 2, "before": before, "after": after}
@@ -234,6 +256,9 @@ def main() -> int:
         "lwail_over_sb3": round(lwail["steps_per_s"] / sb3["steps_per_s"], 3),
         "lwail_over_bare": round(lwail["steps_per_s"] / bare["updates_per_s"], 3),
         "lwail_ms_per_step": lwail["ms_per_step"],
+        "batched_seeds": args.seeds,
+        "batched_steps_per_s_summed": round(batched["steps_per_s"], 1),
+        "batched_per_seed_over_separate": round(batched["steps_per_s"] / lwail["steps_per_s"], 3),
         "icvf_steps_per_s": round(icvf["icvf_steps_per_s"], 1),
         "icvf_bare_steps_per_s": round(icvf["icvf_bare_steps_per_s"], 1),
         "icvf_over_bare": round(icvf["icvf_steps_per_s"] / icvf["icvf_bare_steps_per_s"], 3),
@@ -246,6 +271,8 @@ def main() -> int:
         f"LWAIL / bare loop: {result['lwail_over_bare']:.2f} (target >= 0.85)",
         "LWAIL ms per step: "
         + ", ".join(f"{k} {v:.2f}" for k, v in sorted(lwail["ms_per_step"].items())),
+        f"LWAIL, {args.seeds} seeds batched / separate runs, per seed: "
+        f"{result['batched_per_seed_over_separate']:.2f} (target >= 1)",
         f"ICVF / its bare update: {result['icvf_over_bare']:.2f} "
         f"({result['icvf_steps_per_s']:.1f} vs {result['icvf_bare_steps_per_s']:.1f} steps/s)",
     ]

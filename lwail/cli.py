@@ -68,7 +68,7 @@ def train_fields(args: argparse.Namespace) -> dict[str, object]:
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from lwail.methods import get_method, run_method
+    from lwail.methods import get_method, run_method, run_method_seeds
     from lwail.tasks import get_task
 
     method = get_method(args.method)
@@ -85,6 +85,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     config = method.config(args.scale, **fields)
     config = method.config(args.scale, **fields, **parse_set(args.set, config))
     apply_threads(args)
+    if args.seeds is not None:
+        if args.seed != 0:
+            raise UserError("pass --seed N or --seeds RANGE, not both")
+        configs = [dataclasses.replace(config, seed=s) for s in args.seeds]
+        outs = [Path(args.out) / f"seed{s}" for s in args.seeds] if args.out else None
+        for out in run_method_seeds(method, configs, outs, force=args.force):
+            print(f"run complete: {out}")
+        return 0
     out = run_method(method, config, Path(args.out) if args.out else None, force=args.force)
     print(f"run complete: {out}")
     return 0
@@ -195,6 +203,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("method")
     train.add_argument("--task", default="hopper")
     add_budget_options(train)
+    train.add_argument(
+        "--seeds",
+        type=seed_range,
+        help="several seeds in one process, TD3 updates stacked (e.g. 0-4; TD3-based methods); "
+        "--out DIR then holds DIR/seedN",
+    )
     train.add_argument("--out", help="the run folder (default results/SCALE/METHOD/TASK/seedN)")
     train.add_argument(
         "--encoder", help="auto | none | pwdice | curl | PATH to a saved phi (LWAIL variants)"

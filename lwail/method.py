@@ -35,13 +35,18 @@ def wasserstein_reward(
     )
 
 
-def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
+def lwail_reward(config: LWAILConfig, run: Run) -> WassersteinReward:
+    """LWAIL's reward source for one run; records the phi file `auto` resolved to."""
     capacity = min(config.td3.buffer_size, config.total_steps) if config.cache_embeddings else None
     reward = wasserstein_reward(config, get_task(config.task), config.learning_starts, capacity)
     source = getattr(reward.encoder, "source", None)
-    if source is not None:  # the phi file `auto` resolved to, for the report's heat map
+    if source is not None:  # for the report's heat map
         run.record_config({**run.config, "encoder_path": source})
-    train_off_policy(config, reward, run, progress)
+    return reward
+
+
+def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
+    train_off_policy(config, lwail_reward(config, run), run, progress)
 
 
 register(
@@ -50,6 +55,7 @@ register(
         LWAILConfig,
         train_lwail,
         "LWAIL: ICVF embedding, Wasserstein critic, sigmoid pseudo-reward, TD3 (Algorithm 1)",
+        reward=lwail_reward,
     )
 )
 # Table 5's embedding ablations: the same method, only the encoder differs.
@@ -59,5 +65,12 @@ for name, encoder, what in (
     ("lwail-noemb", "none", "no embedding: the critic sees raw states"),
 ):
     register(
-        Method(name, LWAILConfig, train_lwail, f"LWAIL with {what} (Table 5)", {"encoder": encoder})
+        Method(
+            name,
+            LWAILConfig,
+            train_lwail,
+            f"LWAIL with {what} (Table 5)",
+            {"encoder": encoder},
+            reward=lwail_reward,
+        )
     )

@@ -20,6 +20,8 @@ from lwail.errors import UserError, choose
 from lwail.runs import Run, TrainingDiverged, default_run_dir
 
 TrainFn = Callable[[Any, Run, bool], None]
+RewardFn = Callable[[Any, Run], Any]
+"""(config, run) -> the method's RewardSource for the off-policy loop (`lwail.rewards`)."""
 
 
 @dataclass(frozen=True)
@@ -30,6 +32,9 @@ class Method:
     description: str
     overrides: dict[str, Any] = field(default_factory=dict)
     """Config fields this method sets apart from the class defaults (e.g. encoder='none')."""
+    reward: RewardFn | None = None
+    """For methods that are TD3 on a reward source: builds it. Such a method can train several
+    seeds in one process (`run_method_seeds`, `lwail train --seeds`)."""
 
     def config(self, scale: str = "paper", **fields: Any) -> Any:
         """The method's config at `scale`, then `fields` (dotted keys reach nested configs)."""
@@ -86,3 +91,46 @@ def run_method(
         run.fail(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}")
         raise
     return Path(out)
+
+
+def run_method_seeds(
+    method: Method,
+    configs: list[Any],
+    outs: list[Path] | None = None,
+    force: bool = False,
+    progress: bool = True,
+) -> list[Path]:
+    """Train the seeds of `configs` (alike but for the seed) in one process, with their TD3
+    updates stacked (`lwail.trainer.train_off_policy_seeds`), each into its own run folder. A
+    divergence or crash marks every seed's run failed (they share the process) and re-raises."""
+    from lwail.trainer import train_off_policy_seeds
+
+    if method.reward is None:
+        batchable = sorted(m.name for m in all_methods().values() if m.reward is not None)
+        raise UserError(
+            f"{method.name} cannot train several seeds in one process; methods that can: "
+            f"{', '.join(batchable)} (for the others pass one --seed, or use `lwail suite run`)"
+        )
+    for config in configs:
+        validate(config)
+    outs = outs or [default_run_dir(c.scale, method.name, c.task, c.seed) for c in configs]
+    runs = [
+        Run(Path(out), method.name, to_dict(config), force=force)
+        for out, config in zip(outs, configs, strict=True)
+    ]
+    try:
+        rewards = []
+        for config, run in zip(configs, runs, strict=True):
+            torch.manual_seed(config.seed)  # as run_method: the reward's nets draw from here
+            rewards.append(method.reward(config, run))
+        train_off_policy_seeds(configs, rewards, runs, progress)
+    except UserError:
+        raise
+    except BaseException as exc:
+        reason = (
+            "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
+        )
+        for run in runs:
+            run.fail(f"batched seeds: {reason}")
+        raise
+    return [Path(o) for o in outs]

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -23,8 +25,9 @@ from lwail.profiling import Stopwatch
 from lwail.progress import Progress
 from lwail.rewards import RewardSource
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
+from lwail.stacked import StackedTD3
 from lwail.tasks import get_task
-from lwail.td3 import TD3
+from lwail.td3 import TD3, Batch
 
 TRUE_REWARD = "true_reward"
 """The info key where an env wrapper that replaces the reward keeps the env's own."""
@@ -47,19 +50,71 @@ def train_off_policy(
     logged training episode returns then count. `on_evaluation(step, stats, agent)` runs after
     each evaluation (the expert trainer keeps its best actor with it).
     """
-    watch = watch or Stopwatch()
+    agent = make_agent(config)
+    hook = (
+        None if on_evaluation is None else lambda k, step, stats: on_evaluation(step, stats, agent)
+    )
+    single = SingleAgent(agent)
+    train_seeds([config], [reward], [run], single, progress, watch, env_wrapper, hook)
+    return agent
+
+
+def train_off_policy_seeds(
+    configs: Sequence[OffPolicyConfig],
+    rewards: Sequence[RewardSource],
+    runs: Sequence[Run],
+    progress: bool = True,
+    watch: Stopwatch | None = None,
+) -> StackedTD3:
+    """Train the K seeds of `configs` (alike but for the seed) in one process: each seed has
+    its own env, exploration noise, replay buffer, reward source and run folder, and their TD3
+    updates run as one stacked update (`lwail.stacked`). Seed k follows the same random streams
+    as a separate run of `configs[k]`, so its results are that run's up to float rounding."""
+    first = dataclasses.replace(configs[0], seed=0)
+    if any(dataclasses.replace(c, seed=0) != first for c in configs):
+        raise ValueError("batched seeds must share every config field but the seed")
+    agents = [make_agent(c) for c in configs]
+    stacked = StackedTD3(agents, [agent.generator for agent in agents])  # type: ignore[misc]
+    train_seeds(configs, rewards, runs, stacked, progress, watch)
+    return stacked
+
+
+class Agents(Protocol):
+    """The TD3 learner(s) of the loop: one TD3, or K seeds stacked. `generators[k]` is seed k's
+    generator, which draws its replay samples and its target-policy noise."""
+
+    generators: list[torch.Generator]
+
+    def act(self, k: int, obs: torch.Tensor) -> torch.Tensor: ...
+
+    def update(self, batches: Sequence[Batch]) -> list[dict[str, float]]: ...
+
+
+class SingleAgent:
+    """One TD3 behind the `Agents` interface."""
+
+    def __init__(self, agent: TD3) -> None:
+        assert agent.generator is not None
+        self.agent, self.generators = agent, [agent.generator]
+
+    def act(self, k: int, obs: torch.Tensor) -> torch.Tensor:
+        return self.agent.act(obs)
+
+    def update(self, batches: Sequence[Batch]) -> list[dict[str, float]]:
+        return [self.agent.update(batches[0])]
+
+
+def make_agent(config: OffPolicyConfig) -> TD3:
+    """The seed's TD3, its networks drawn from torch's global generator seeded by the seed,
+    and its own generator (replay sampling, target noise)."""
     task = get_task(config.task)
     device = torch.device(config.device)
     torch.manual_seed(config.seed)
     generator = torch.Generator(device=device).manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
-    env, eval_env = task.make_env(), task.make_env()
-    if env_wrapper is not None:
-        env = env_wrapper(env)
-    env.action_space.seed(config.seed)
-    low, high = env.action_space.low, env.action_space.high
-    max_action = float(high[0])
-    agent = TD3(
+    env = task.make_env()
+    max_action = float(env.action_space.high[0])
+    env.close()
+    return TD3(
         obs_dim=task.obs_dim,
         act_dim=task.act_dim,
         max_action=max_action,
@@ -67,94 +122,173 @@ def train_off_policy(
         device=device,
         generator=generator,
     )
-    buffer = ReplayBuffer(
-        task.obs_dim, task.act_dim, min(config.td3.buffer_size, config.total_steps), device
-    )
-    eager = reward.learned and config.relabel == "eager"
 
-    def policy(obs: np.ndarray) -> np.ndarray:
-        obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)
-        return agent.act(obs_t).cpu().numpy()
 
-    def evaluation(step: int) -> dict[str, float]:
+@dataclass
+class Seed:
+    """What one seed of the loop owns."""
+
+    config: OffPolicyConfig
+    reward: RewardSource
+    run: Run
+    env: gym.Env
+    eval_env: gym.Env
+    rng: np.random.Generator
+    generator: torch.Generator
+    buffer: ReplayBuffer
+    stats_log: TrainStats
+    obs: np.ndarray | None
+    episode_return: float = 0.0
+
+
+def train_seeds(
+    configs: Sequence[OffPolicyConfig],
+    rewards: Sequence[RewardSource],
+    runs: Sequence[Run],
+    agents: Agents,
+    progress: bool = True,
+    watch: Stopwatch | None = None,
+    env_wrapper: Callable[[gym.Env], gym.Env] | None = None,
+    on_evaluation: Callable[[int, int, dict[str, float]], None] | None = None,
+) -> None:
+    """The loop of Algorithm 1 over K seeds in lockstep (K = 1 for a plain run)."""
+    watch = watch or Stopwatch()
+    config = configs[0]
+    task = get_task(config.task)
+    device = torch.device(config.device)
+    eager = rewards[0].learned and config.relabel == "eager"
+    seeds = []
+    for c, reward, run, generator in zip(configs, rewards, runs, agents.generators, strict=True):
+        env = task.make_env()
+        env = env_wrapper(env) if env_wrapper is not None else env
+        env.action_space.seed(c.seed)
+        capacity = min(c.td3.buffer_size, c.total_steps)
+        buffer = ReplayBuffer(task.obs_dim, task.act_dim, capacity, device)
+        rng = np.random.default_rng(c.seed)
+        stats_log = TrainStats(run, "TD3 update")
+        eval_env = task.make_env()
+        seeds.append(Seed(c, reward, run, env, eval_env, rng, generator, buffer, stats_log, None))
+    max_action = float(seeds[0].env.action_space.high[0])
+
+    def policy(k: int) -> Callable[[np.ndarray], np.ndarray]:
+        def act(obs: np.ndarray) -> np.ndarray:
+            obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)
+            return agents.act(k, obs_t).cpu().numpy()
+
+        return act
+
+    def evaluation(k: int, step: int) -> dict[str, float]:
+        seed = seeds[k]
         stats = evaluate(
-            policy,
-            eval_env,
+            policy(k),
+            seed.eval_env,
             task,
-            config.eval_episodes,
-            seed=config.seed + 100,
-            scorer=lambda o, n: reward.evaluation_stats(o.to(device), n.to(device)),
+            seed.config.eval_episodes,
+            seed=seed.config.seed + 100,
+            scorer=lambda o, n: seed.reward.evaluation_stats(o.to(device), n.to(device)),
         )
         check_finite(stats, f"evaluation at step {step}")
-        run.log_eval({"step": step, **stats})
+        seed.run.log_eval({"step": step, **stats})
         if on_evaluation is not None:
-            on_evaluation(step, stats, agent)
+            on_evaluation(k, step, stats)
         return stats
 
-    run.begin()
-    stats = evaluation(0)
-    stats_log = TrainStats(run, "TD3 update")
-    obs, _ = env.reset(seed=config.seed)
-    episode_return = 0.0
-    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
+    for seed in seeds:
+        seed.run.begin()
+    last = [evaluation(k, 0) for k in range(len(seeds))]
+    for seed in seeds:
+        seed.obs, _ = seed.env.reset(seed=seed.config.seed)
+    label = f"s{config.seed}" if len(seeds) == 1 else f"seeds {configs[0].seed}-{configs[-1].seed}"
+    bar = Progress(config.total_steps, f"{task.name} {label}", progress)
     for step in range(1, config.total_steps + 1):
         watch.step(step)
-        if step <= config.start_steps:
-            action = rng.uniform(low, high).astype(np.float32)
-        else:
-            noise = rng.normal(0.0, config.td3.exploration_noise * max_action, task.act_dim)
-            with watch("act"):
-                action = np.clip(policy(obs) + noise, low, high).astype(np.float32)
-        with watch("env"):
-            next_obs, env_reward, terminated, truncated, info = env.step(action)
-        if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
-            raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
-        obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)[None]
-        next_obs_t = torch.as_tensor(next_obs, dtype=torch.float32, device=device)[None]
-        learned = 0.0
-        if eager:  # the straightforward path: score each transition as it is collected
-            learned = reward.pair_rewards(obs_t, next_obs_t).item()
-        with watch("reward"):
-            reward.observe(buffer.position, obs_t, next_obs_t)
-        buffer.add(obs, action, env_reward, next_obs, terminated, learned)
-        episode_return += float(info.get(TRUE_REWARD, env_reward))
-        obs = next_obs
-        if terminated or truncated:
-            stats_log.episode(episode_return)
-            episode_return = 0.0
-            obs, _ = env.reset()
-
-        with watch("critic"):
-            update_info = reward.after_step(step, buffer)
-        if update_info:
-            check_finite(update_info, f"critic update at step {step}")
-            run.log_train({"step": step, **update_info})
-            if eager:
-                with watch("relabel"):
-                    buffer.relabel(reward.pair_rewards)
-
+        for k, seed in enumerate(seeds):
+            collect(seed, step, policy(k), max_action, eager, watch)
         if step >= config.learning_starts:
             with watch("reward"):
-                batch = buffer.sample(config.td3.batch_size, generator, learned=eager)
-                if not eager:
-                    batch = dataclasses.replace(batch, rewards=reward.batch_rewards(batch))
+                batches = [sample(seed, config.td3.batch_size, eager) for seed in seeds]
             with watch("td3"):
-                info = agent.update(batch)
-            stats_log.add({**info, "train/reward": batch.rewards.mean().item()})
-        stats_log.step(step)
+                infos = agents.update(batches)
+            for seed, batch, info in zip(seeds, batches, infos, strict=True):
+                seed.stats_log.add({**info, "train/reward": batch.rewards.mean().item()})
+        for seed in seeds:
+            seed.stats_log.step(step)
 
         if step % config.eval_every == 0 or step == config.total_steps:
-            stats = evaluation(step)
-            bar.evaluated(step, stats)
+            last = [evaluation(k, step) for k in range(len(seeds))]
+            bar.evaluated(step, mean_stats(last))
         elif step % 100 == 0:
             bar.advance_to(step)
     bar.close()
-    save = getattr(reward, "save", None)
-    if save is not None:
-        save(run.out)
-    run.finish(
-        final_return=stats["return"],
-        final_normalized_score=stats["normalized_score"],
-        steps=config.total_steps,
-    )
-    return agent
+    for seed, stats in zip(seeds, last, strict=True):
+        save = getattr(seed.reward, "save", None)
+        if save is not None:
+            save(seed.run.out)
+        seed.run.finish(
+            final_return=stats["return"],
+            final_normalized_score=stats["normalized_score"],
+            steps=config.total_steps,
+        )
+
+
+def collect(
+    seed: Seed,
+    step: int,
+    policy: Callable[[np.ndarray], np.ndarray],
+    max_action: float,
+    eager: bool,
+    watch: Stopwatch,
+) -> None:
+    """One env step of one seed: act (uniform random during the warm-up), store, let the
+    reward source see it and update itself when due."""
+    config, obs = seed.config, seed.obs
+    assert obs is not None
+    low, high = seed.env.action_space.low, seed.env.action_space.high
+    if step <= config.start_steps:
+        action = seed.rng.uniform(low, high).astype(np.float32)
+    else:
+        noise = seed.rng.normal(0.0, config.td3.exploration_noise * max_action, len(low))
+        with watch("act"):
+            action = np.clip(policy(obs) + noise, low, high).astype(np.float32)
+    with watch("env"):
+        next_obs, env_reward, terminated, truncated, info = seed.env.step(action)
+    if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
+        raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
+    device = seed.buffer.device
+    obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)[None]
+    next_obs_t = torch.as_tensor(next_obs, dtype=torch.float32, device=device)[None]
+    learned = 0.0
+    if eager:  # the straightforward path: score each transition as it is collected
+        learned = seed.reward.pair_rewards(obs_t, next_obs_t).item()
+    with watch("reward"):
+        seed.reward.observe(seed.buffer.position, obs_t, next_obs_t)
+    seed.buffer.add(obs, action, env_reward, next_obs, terminated, learned)
+    seed.episode_return += float(info.get(TRUE_REWARD, env_reward))
+    seed.obs = next_obs
+    if terminated or truncated:
+        seed.stats_log.episode(seed.episode_return)
+        seed.episode_return = 0.0
+        seed.obs, _ = seed.env.reset()
+
+    with watch("critic"):
+        update_info = seed.reward.after_step(step, seed.buffer)
+    if update_info:
+        check_finite(update_info, f"critic update at step {step}")
+        seed.run.log_train({"step": step, **update_info})
+        if eager:
+            with watch("relabel"):
+                seed.buffer.relabel(seed.reward.pair_rewards)
+
+
+def sample(seed: Seed, batch_size: int, eager: bool) -> Batch:
+    """A replay batch of the seed, rewarded by its reward source (lazily: the current reward
+    of each sampled pair), or by the rewards eager relabelling stored."""
+    batch = seed.buffer.sample(batch_size, seed.generator, learned=eager)
+    if eager:
+        return batch
+    return dataclasses.replace(batch, rewards=seed.reward.batch_rewards(batch))
+
+
+def mean_stats(stats: Sequence[dict[str, float]]) -> dict[str, float]:
+    """The seeds' evaluation stats averaged, for the progress line."""
+    return {key: float(np.mean([s[key] for s in stats])) for key in stats[0]}

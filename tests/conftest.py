@@ -8,6 +8,7 @@ every phase of a method runs and writes what it should.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -78,3 +79,16 @@ def one_thread() -> None:
     import torch
 
     torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_bundled_encoders(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """`auto` trains its own smoke-budget ICVF in the session cache, as on a checkout without
+    `encoders/`: the smoke tests' numbers then do not hang on the committed weights. The bundled
+    encoders and `auto`'s choice of them are tested directly (tests/test_icvf.py). Session-wide,
+    so that module fixtures (made before function ones) see it too."""
+    import lwail.encoders
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(lwail.encoders, "BUNDLED_ENCODERS", tmp_path_factory.mktemp("no-bundled"))
+        yield

@@ -108,7 +108,7 @@ def test_auto_prefers_a_cache_at_the_run_budget_then_the_bundled_encoder(tmp_pat
 
 @pytest.mark.parametrize("name", ["hopper", "halfcheetah", "walker2d", "ant"])
 def test_the_bundled_encoders_load_and_say_how_they_were_made(name):
-    path = BUNDLED_ENCODERS / f"{name}-icvf.pt"
+    path = BUNDLED_ENCODERS / f"{name}-icvf.pt"  # the module's own, not the tests' stand-in
     task = get_task(name)
     phi = load_encoder(path, task.obs_dim)
     assert phi(torch.zeros(2, task.obs_dim)).shape == (2, 256)

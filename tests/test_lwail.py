@@ -12,7 +12,7 @@ import torch
 from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
 from lwail.encoders import Identity
-from lwail.methods import get_method, run_method
+from lwail.methods import get_method, run_method, run_method_seeds
 from lwail.rewards import WassersteinReward
 
 CURVE_COLUMNS = {
@@ -172,3 +172,39 @@ def test_cached_embeddings_score_batches_like_encoding_them():
     after = cached.batch_rewards(batch)
     assert torch.all(after != before)
     torch.testing.assert_close(after, plain.batch_rewards(batch))
+
+
+def test_seeds_batched_in_one_process_follow_their_separate_runs(tmp_path, first_run):
+    method = get_method("lwail")
+    configs = [method.config("smoke", task="hopper", seed=s) for s in (0, 1)]
+    outs = run_method_seeds(method, configs, [tmp_path / "s0", tmp_path / "s1"], progress=False)
+    curves = [pd.read_csv(out / "curve.csv") for out in outs]
+    alone = first_run[0]
+    assert list(curves[0].columns) == list(alone.columns)
+    # Until TD3's first update (learning_starts = 500 at smoke scale) seed 0 is its separate run
+    # exactly: same env, noise, data, critic pretraining. After it, the stacked matmuls round
+    # differently in the last bits, which RL amplifies (tests/test_td3.py checks the update).
+    before = alone["step"] <= configs[0].learning_starts
+    columns = ["return", "normalized_score", "pseudo_reward", "pseudo_reward_raw"]
+    pd.testing.assert_frame_equal(curves[0][before][columns], alone[before][columns])
+    train = [pd.read_csv(out / "train.csv") for out in outs]
+    pretrain = pd.read_csv(first_run[1] / "train.csv").iloc[0]
+    assert train[0].iloc[0]["critic/loss"] == pretrain["critic/loss"]
+    # Two seeds, two independent runs, each a complete run folder of its own.
+    assert curves[0]["return"].iloc[0] != curves[1]["return"].iloc[0]
+    assert train[0].iloc[0]["critic/loss"] != train[1].iloc[0]["critic/loss"]
+    for out, seed in zip(outs, (0, 1), strict=True):
+        assert json.loads((out / "status.json").read_text())["status"] == "complete"
+        config = json.loads((out / "config.json").read_text())
+        assert config["config"]["seed"] == seed and config["config"]["encoder_path"]
+        assert np.isfinite(pd.read_csv(out / "curve.csv")[columns].to_numpy()).all()
+
+
+def test_only_td3_based_methods_batch_seeds(capsys):
+    from helpers import run_cli
+
+    code, _, err = run_cli(capsys, "train", "bc", "--scale", "smoke", "--seeds", "0-1")
+    assert code == 2 and "bc cannot train several seeds in one process" in err
+    assert "lwail" in err and "td3" in err
+    code, _, err = run_cli(capsys, "train", "td3", "--seed", "3", "--seeds", "0-1")
+    assert code == 2 and "not both" in err

@@ -1,9 +1,10 @@
-"""TD3: its target, its policy delay, and the fused optimizer path."""
+"""TD3: its target, its policy delay, the fused optimizer path, and stacked seeds."""
 
 from __future__ import annotations
 
 import torch
 
+from lwail.stacked import StackedTD3
 from lwail.td3 import TD3, Batch, TD3Config, td3_target
 
 
@@ -63,3 +64,32 @@ def test_fused_adam_matches_the_per_parameter_loop():
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
     for a, b in zip(fused.actor.parameters(), plain.actor.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
+def seeded_agent(seed: int) -> TD3:
+    torch.manual_seed(seed)
+    config = TD3Config(hidden=(32, 32), batch_size=64)
+    generator = torch.Generator().manual_seed(seed)
+    return TD3(obs_dim=5, act_dim=2, max_action=2.0, config=config, generator=generator)
+
+
+def test_stacked_seeds_update_as_their_separate_agents_do():
+    seeds = (0, 1, 2)
+    alone = [seeded_agent(s) for s in seeds]
+    to_stack = [seeded_agent(s) for s in seeds]
+    stacked = StackedTD3(to_stack, [a.generator for a in to_stack])
+    for step in range(20):  # seed k gets its own batches; 20 updates = 10 actor steps
+        batches = [batch(100 * k + step) for k in range(len(seeds))]
+        infos = stacked.update(batches)
+        for k, agent_k in enumerate(alone):
+            expected = agent_k.update(batches[k])
+            assert infos[k].keys() == expected.keys()
+            for key, value in expected.items():
+                assert abs(infos[k][key] - value) <= 1e-4 * max(1.0, abs(value)), key
+    obs = torch.randn(7, 5)
+    for k, agent_k in enumerate(alone):
+        torch.testing.assert_close(stacked.act(k, obs), agent_k.act(obs), rtol=1e-4, atol=1e-5)
+        for a, b in zip(stacked.actor_of(k).parameters(), agent_k.actor.parameters(), strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    # The seeds stayed apart: different inits and batches, different policies.
+    assert not torch.allclose(stacked.act(0, obs), stacked.act(1, obs))

@@ -1,0 +1,74 @@
+"""What each paper suite costs at paper scale on CPU, extrapolated from measured quick runs.
+
+Each row's method is priced by the wall time of a measured quick-scale Hopper run (the committed
+`results/quick/<method>/hopper/seed0/status.json`) times paper steps / quick steps; a method
+with no quick run of its own is priced as the measured one it shares its loop with (PROXY).
+Methods on ICVF also need one 300k-step ICVF per task, priced from the quick ICVF log. Other
+tasks are priced as Hopper (their env steps cost about the same beside the updates).
+
+Usage: python bench/estimate.py   (prints a Markdown table)
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from lwail.config import SCALES, LWAILConfig  # noqa: E402
+from lwail.suites import load_suite, suite_names  # noqa: E402
+
+QUICK = ROOT / "results" / "quick"
+PROXY = {
+    "lwail-pwdice": "lwail",
+    "lwail-curl": "lwail",
+    "lwail-noemb": "lwail",
+    "td3-sigmoid": "td3",
+    "wdail-icvf": "wdail",
+    "iqlearn-icvf": "iqlearn",
+    "gail-icvf": "gail",
+    "airl": "gail",
+    "lwail-ppo": "wdail",
+}
+"""Unmeasured method -> the measured one with the same loop (PPO+critic, TD3, SAC, ...)."""
+ON_ICVF = {"lwail", "lwail-ppo", "wdail-icvf", "iqlearn-icvf", "gail-icvf"}
+
+
+def quick_hours(method: str) -> float:
+    measured = PROXY.get(method, method)
+    status = json.loads((QUICK / measured / "hopper" / "seed0" / "status.json").read_text())
+    return status["wall_time_s"] / 3600
+
+
+def icvf_hours() -> float:
+    """Paper-scale ICVF from the quick ICVF's tqdm log (its last elapsed time, 20k steps)."""
+    log = (QUICK / "logs" / "icvf-hopper.log").read_text()
+    minutes, seconds = map(int, re.findall(r"20000/20000 \[(\d+):(\d+)<", log)[-1])
+    paper, quick = LWAILConfig().icvf_steps, SCALES["quick"]["icvf_steps"]
+    return (minutes * 60 + seconds) / 3600 * paper / quick
+
+
+def main() -> int:
+    factor = LWAILConfig().total_steps / SCALES["quick"]["total_steps"]
+    icvf = icvf_hours()
+    print("| suite | runs | CPU-hours (1 thread per run) | days on 2 cores |")
+    print("| --- | --- | --- | --- |")
+    for name in suite_names():
+        suite = load_suite(name)
+        if suite.scale != "paper":
+            continue
+        runs = len(suite.runnable) * len(suite.tasks) * len(suite.seeds)
+        hours = sum(quick_hours(row.method) * factor for row in suite.runnable)
+        hours *= len(suite.tasks) * len(suite.seeds)
+        if any(row.method in ON_ICVF for row in suite.runnable):
+            hours += icvf * len(suite.tasks)
+        print(f"| {name} | {runs} | {hours:.0f} | {hours / 48:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

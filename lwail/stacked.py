@@ -1,0 +1,153 @@
+"""K seeds' TD3 as one set of stacked networks, so that one process trains K seeds.
+
+Each seed's TD3 (`lwail.td3.TD3`) is built exactly as a separate run builds it, then its
+networks are stacked: a layer's weights become (K, out, in), and the K seeds' batches go through
+one batched matmul (`torch.baddbmm`) per layer instead of K small ones. Nothing is shared: the
+K losses are summed, and since no parameter belongs to two seeds, each seed's gradient is the
+gradient of its own loss; Adam is elementwise, so one Adam over the stacked tensors is K
+independent Adams. Each seed keeps its own generator for the target-policy noise.
+
+Acting and evaluating use seed k's slice of the weights through `F.linear`, the very op a
+separate run's `nn.Linear` calls, so a seed's actions are those of its separate run with the
+same weights.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from lwail.td3 import TD3, Actor, Batch, TD3Config
+
+
+class StackedMLP(nn.Module):
+    """K MLPs of one shape (Linear-ReLU-...-Linear) as (K, out, in) weights and (K, out) biases."""
+
+    def __init__(self, members: Sequence[nn.Sequential]) -> None:
+        super().__init__()
+        layers = [[m for m in member if isinstance(m, nn.Linear)] for member in members]
+        self.weights = nn.ParameterList(
+            torch.stack([seed[i].weight.detach() for seed in layers]).clone()
+            for i in range(len(layers[0]))
+        )
+        self.biases = nn.ParameterList(
+            torch.stack([seed[i].bias.detach() for seed in layers]).clone()
+            for i in range(len(layers[0]))
+        )
+
+    def forward(self, x: Tensor) -> Tensor:
+        """(K, B, in) -> (K, B, out): every seed's batch through its own network."""
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+            if i < last:
+                x = torch.relu(x)
+        return x
+
+    def member(self, k: int, x: Tensor) -> Tensor:
+        """Seed k's network alone on (B, in) or (in,) inputs, as its nn.Sequential computes it."""
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = F.linear(x, weight[k], bias[k])
+            if i < last:
+                x = torch.relu(x)
+        return x
+
+
+class StackedTD3:
+    """The TD3 update of K seeds at once; seed k's numbers are those of `agents[k]` trained
+    alone, up to the float rounding of batched matmuls."""
+
+    def __init__(self, agents: Sequence[TD3], generators: Sequence[torch.Generator]) -> None:
+        first = agents[0]
+        self.config: TD3Config = first.config
+        self.max_action = first.actor.max_action
+        self.generators = list(generators)
+        self.actor = StackedMLP([a.actor.net for a in agents])
+        self.q1 = StackedMLP([a.critic.q1 for a in agents])
+        self.q2 = StackedMLP([a.critic.q2 for a in agents])
+        self.actor_target = StackedMLP([a.actor_target.net for a in agents]).requires_grad_(False)
+        self.q1_target = StackedMLP([a.critic_target.q1 for a in agents]).requires_grad_(False)
+        self.q2_target = StackedMLP([a.critic_target.q2 for a in agents]).requires_grad_(False)
+        c = self.config
+        fused = first.actor_optimizer.defaults.get("fused") or False
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), c.actor_lr, fused=fused)
+        critic = [*self.q1.parameters(), *self.q2.parameters()]
+        self.critic_optimizer = torch.optim.Adam(critic, c.critic_lr, fused=fused)
+        self.updates = 0
+
+    def __len__(self) -> int:
+        return len(self.generators)
+
+    def act(self, k: int, obs: Tensor) -> Tensor:
+        """Seed k's deterministic action for (B, obs) or (obs,) observations."""
+        with torch.no_grad():
+            return self.max_action * torch.tanh(self.actor.member(k, obs))
+
+    def actor_of(self, k: int) -> Actor:
+        """Seed k's policy as a plain `Actor` (to save it or roll it out)."""
+        obs_dim = self.actor.weights[0].shape[2]
+        act_dim = self.actor.weights[-1].shape[1]
+        actor = Actor(obs_dim, act_dim, self.max_action, self.config.hidden)
+        linears = [m for m in actor.net if isinstance(m, nn.Linear)]
+        with torch.no_grad():
+            for layer, weight, bias in zip(
+                linears, self.actor.weights, self.actor.biases, strict=True
+            ):
+                layer.weight.copy_(weight[k])
+                layer.bias.copy_(bias[k])
+        return actor
+
+    def _policy(self, net: StackedMLP, obs: Tensor) -> Tensor:
+        return self.max_action * torch.tanh(net(obs))
+
+    def update(self, batches: Sequence[Batch]) -> list[dict[str, float]]:
+        """One TD3 update of every seed, seed k on `batches[k]`; returns each seed's stats."""
+        c = self.config
+        self.updates += 1
+        obs = torch.stack([b.obs for b in batches])
+        actions = torch.stack([b.actions for b in batches])
+        rewards = torch.stack([b.rewards for b in batches])
+        next_obs = torch.stack([b.next_obs for b in batches])
+        terminated = torch.stack([b.terminated for b in batches])
+        bound = self.max_action
+        with torch.no_grad():
+            noise = torch.stack(
+                [
+                    torch.randn(b.actions.shape, generator=g, device=b.actions.device)
+                    for b, g in zip(batches, self.generators, strict=True)
+                ]
+            ) * (c.policy_noise * bound)
+            noise = noise.clamp(-c.noise_clip * bound, c.noise_clip * bound)
+            next_action = (self._policy(self.actor_target, next_obs) + noise).clamp(-bound, bound)
+            x_next = torch.cat([next_obs, next_action], -1)
+            next_q = torch.min(self.q1_target(x_next), self.q2_target(x_next)).squeeze(-1)
+            target = rewards + c.gamma * (1.0 - terminated) * next_q
+        x = torch.cat([obs, actions], -1)
+        q1, q2 = self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
+        critic_losses = ((q1 - target) ** 2).mean(1) + ((q2 - target) ** 2).mean(1)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_losses.sum().backward()
+        self.critic_optimizer.step()
+        columns = {"td3/critic_loss": critic_losses, "td3/q": q1.mean(1)}
+        if self.updates % c.policy_delay == 0:
+            policy_action = self._policy(self.actor, obs)
+            actor_losses = -self.q1(torch.cat([obs, policy_action], -1)).squeeze(-1).mean(1)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            actor_losses.sum().backward()
+            self.actor_optimizer.step()
+            with torch.no_grad():
+                for net, target_net in (
+                    (self.q1, self.q1_target),
+                    (self.q2, self.q2_target),
+                    (self.actor, self.actor_target),
+                ):
+                    torch._foreach_lerp_(
+                        list(target_net.parameters()), list(net.parameters()), c.tau
+                    )
+            columns["td3/actor_loss"] = actor_losses
+        values = {key: column.detach().tolist() for key, column in columns.items()}
+        return [{key: v[k] for key, v in values.items()} for k in range(len(batches))]
