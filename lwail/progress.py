@@ -27,7 +27,7 @@ class Progress:
     """A bar over `total` steps; `evaluated` writes the line (none for the step-0 evaluation)."""
 
     def __init__(self, total: int, desc: str, enabled: bool, unit: str = "step") -> None:
-        self.total = total
+        self.total, self.enabled = total, enabled
         self.bar = tqdm(total=total, desc=desc, disable=not enabled, mininterval=2.0, unit=unit)
         self.last_time, self.last_step = time.time(), 0
 
@@ -39,7 +39,7 @@ class Progress:
     def evaluated(self, step: int, stats: dict[str, float]) -> None:
         self.advance_to(step)
         now = time.time()
-        if step > self.last_step:
+        if step > self.last_step and self.enabled:
             rate = (step - self.last_step) / max(now - self.last_time, 1e-9)
             self.bar.write(eval_line(step, self.total, stats, rate))
         self.last_time, self.last_step = now, step

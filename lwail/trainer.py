@@ -4,6 +4,10 @@ One loop serves LWAIL (the Wasserstein critic's pseudo-reward), TD3 on the true 
 on the sigmoid of the true reward and PWIL (whose reward an env wrapper computes). Time-limit
 ends are not terminals: TD3 bootstraps through them. Evaluations at step 0 and every
 `eval_every` steps.
+
+The loop runs K seeds in lockstep: K = 1 for a plain run (`train_off_policy`), or several in
+one process (`train_off_policy_seeds`, `lwail train --seeds`), each with its own env, noise,
+buffer, reward source and run folder, their TD3 updates stacked into one (`lwail.stacked`).
 """
 
 from __future__ import annotations
