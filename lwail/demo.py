@@ -40,7 +40,8 @@ class DemoConfig:
     expert: Path = BUNDLED_EXPERT
     """A TD3 actor file (`lwail expert train`); one deterministic episode is the demonstration."""
     results: Path = PROJECT_ROOT / "results" / "demo"
-    """Run folders (`<results>/demo/<scale>/...`), `report/` and `demo.json` (step times)."""
+    """Run folders (`<results>/demo/<scale>/...`), `report/`, and `demo.json`: the step times,
+    commit and machine of the last invocation that trained runs."""
     home: Path = field(default_factory=lambda: cache_dir() / "demo")
     """The private data home: Minari datasets under `minari/`, encoders under `encoders/`."""
     executor: str = "ray"
@@ -121,7 +122,8 @@ def run_demo(config: DemoConfig) -> Path:
         "wall_time_s": steps.elapsed,
         "runs": summary["counts"],
     }
-    write_json(config.results / "demo.json", record)
+    if summary["counts"]["ran"]:  # a rerun that trained nothing keeps the measured record
+        write_json(config.results / "demo.json", record)
     print(f"demo done in {steps.elapsed / 60:.1f} min; report: {built.markdown} ({built.pdf})")
     counts = summary["counts"]
     if counts["failed"] or counts["unfinished"]:

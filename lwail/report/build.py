@@ -59,7 +59,7 @@ How to read a table cell (ours beside the paper's):
 mean D4RL-normalized score of its last {FINAL_EVALS} evaluation(s) (each the mean over the \
 evaluation episodes); std is the sample standard deviation (ddof=1), shown from 2 seeds on.
 - line 2: the number of seeds (complete runs) and the scale they ran at (paper: 1M env steps; \
-quick: 200k; smoke: a code-path check that learns nothing).
+quick: 200k; demo: 30k; smoke: a code-path check that learns nothing).
 - line 3: the paper's value (appendix Tables 4-10, report/paper/tableN.csv); line 4: Δ = ours - \
 paper.
 - {chr(8212)}: no complete run yet (never a zero). average: the mean of the row's task-column \
@@ -141,6 +141,8 @@ def assemble(
 
 def overview(frame: pd.DataFrame, scores: pd.DataFrame, results: Path) -> Section:
     found = frame["run"].nunique()
+    if results.resolve().is_relative_to(PROJECT_ROOT):  # no local path in a committed report
+        results = results.resolve().relative_to(PROJECT_ROOT)
     summary = (
         f"Made by `lwail report` from `{results}`: {found} run folders, {len(scores)} counted, "
         f"{found - len(scores)} skipped (listed at the end)."

@@ -7,6 +7,7 @@ training) and the maze2d reward heat map (section 4.1).
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -77,7 +78,8 @@ def learning_curves(
         labels += [lab for lab in more[1] if lab not in labels]
     if handles:
         figure.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4))
-    figure.suptitle(f"{title} (dashed: the paper's final value)")
+    dashed = " (dashed: the paper's final value)" if paper is not None else ""
+    figure.suptitle(textwrap.fill(title + dashed, width=35 + 55 * len(columns)))
     return figure
 
 
