@@ -166,10 +166,12 @@ class GridProgress:
         self.total, self.done, self.failed = total, 0, 0
         self.finished_ids: set[str] = set()
         self.start = time.time()
-        self.stream = stream or sys.stdout
+        # None: sys.stdout as it is when a line is written. Tune pickles the callback that
+        # holds this object, and a captured stdout (pytest's, say) does not pickle.
+        self.stream = stream
 
     def say(self, text: str) -> None:
-        print(text, file=self.stream, flush=True)
+        print(text, file=self.stream or sys.stdout, flush=True)
 
     def finished(self, trial_id: str, result: dict[str, Any]) -> None:
         self.done += 1
@@ -475,7 +477,7 @@ def run_trials(
     resources = resources or Resources()
     storage = Path(storage)
     root = suite_root(storage, trials[0].suite, trials[0].scale)
-    stream = stream or sys.stdout
+    out = stream or sys.stdout
     started = time.time()
     with _locked(root):
         how: dict[str, str] = {}
@@ -485,12 +487,12 @@ def run_trials(
             elif reuse and (source := find_reusable(trial, storage, resources.device)):
                 copy_run(source, trial, storage)
                 how[trial.id] = "reused"
-                print(f"reused {trial.id} <- {source}", file=stream, flush=True)
+                print(f"reused {trial.id} <- {source}", file=out, flush=True)
         pending = [trial_spec(t, resources) for t in trials if t.id not in how]
         print(
             f"{trials[0].suite} at {trials[0].scale}: {len(trials)} trials, "
             f"{len(how)} complete already, {len(pending)} to run ({executor})",
-            file=stream,
+            file=out,
             flush=True,
         )
         progress = GridProgress(len(pending), stream)
@@ -510,7 +512,7 @@ def run_trials(
                 how.setdefault(trial_id, "ran")
             summary = summarize(trials, how, errors, executor, started)
             write_json(root / "summary.json", summary)
-            print_summary(summary, root / "summary.json", stream)
+            print_summary(summary, root / "summary.json", out)
     return summary
 
 

@@ -320,7 +320,7 @@ def test_the_demo_runs_end_to_end_with_the_bundled_expert(capsys, tmp_path, ray_
     # LWAIL used the ICVF the demo trained in its own home, on the bundled expert's episode.
     config = json.loads((results / "demo/smoke/lwail/hopper/seed1/config.json").read_text())
     assert config["config"]["encoder_path"].startswith(str(home / "encoders"))
-    meta = json.loads((home / "minari/lwail/hopper/expert-v0/metadata.json").read_text())
+    meta = json.loads((home / "minari/lwail/hopper/expert-v0/data/metadata.json").read_text())
     assert meta["lwail"]["policy"].endswith("experts/hopper-td3.pt")
     assert os.environ["LWAIL_CACHE"] != str(home)  # the data home is restored afterwards
     # A rerun keeps every run and remakes the report.

@@ -70,8 +70,15 @@ def spec_for(suite: str, scores: pd.DataFrame, table: PaperTable | None) -> Tabl
     if suite == NO_SUITE:
         title = "Runs without a suite label (rows are methods)"
     else:
-        title = f"Suite {suite}: final scores (not a paper table)"
+        title = f"{suite_title(suite)}: final scores (not a paper table)"
     return narrowed(TableSpec(suite, title, (), (), False, None), runs)
+
+
+def suite_title(suite: str) -> str:
+    """The caption of a suite file under suites/ (`make demo`'s), else "Suite NAME"."""
+    from lwail.suites import load_suite, suite_names
+
+    return load_suite(suite).title if suite in suite_names() else f"Suite {suite}"
 
 
 def narrowed(spec: TableSpec, scores: pd.DataFrame) -> TableSpec:
