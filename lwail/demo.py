@@ -13,7 +13,6 @@ what is complete (datasets, encoder, runs) and rebuilds the report.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -22,7 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from lwail.errors import UserError
-from lwail.paths import PROJECT_ROOT, cache_dir
+from lwail.paths import PROJECT_ROOT, cache_dir, data_home
 
 if TYPE_CHECKING:
     from lwail.tasks import Task
@@ -150,19 +149,3 @@ def record_demonstration(task: Task, expert: Path) -> str:
     )
     score = task.normalized_score(returns[0])
     return f"{dataset_id}: return {returns[0]:.1f} (normalized {score:.1f})"
-
-
-@contextmanager
-def data_home(home: Path) -> Iterator[None]:
-    """Point the data layer (and, through the runner, every trial) at `home`, then restore."""
-    names = {"LWAIL_CACHE": home, "MINARI_DATASETS_PATH": home / "minari"}
-    saved = {name: os.environ.get(name) for name in names}
-    os.environ.update({name: str(path) for name, path in names.items()})
-    try:
-        yield
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value

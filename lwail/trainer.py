@@ -181,10 +181,12 @@ def train_seeds(
 
         return act
 
+    policies = [policy(k) for k in range(len(seeds))]
+
     def evaluation(k: int, step: int) -> dict[str, float]:
         seed = seeds[k]
         stats = evaluate(
-            policy(k),
+            policies[k],
             seed.eval_env,
             task,
             seed.config.eval_episodes,
@@ -206,8 +208,8 @@ def train_seeds(
     bar = Progress(config.total_steps, f"{task.name} {label}", progress)
     for step in range(1, config.total_steps + 1):
         watch.step(step)
-        for k, seed in enumerate(seeds):
-            collect(seed, step, policy(k), max_action, eager, watch)
+        for seed, act in zip(seeds, policies, strict=True):
+            collect(seed, step, act, max_action, eager, watch)
         if step >= config.learning_starts:
             with watch("reward"):
                 batches = [sample(seed, config.td3.batch_size, eager) for seed in seeds]

@@ -7,7 +7,6 @@ every phase of a method runs and writes what it should.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,18 +15,13 @@ import pytest
 
 
 @pytest.fixture(scope="session", autouse=True)
-def private_data_home(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def private_data_home(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """Point Minari and the lwail cache at a session folder, so tests never touch the user's."""
+    from lwail.paths import data_home
+
     home = tmp_path_factory.mktemp("lwail-home")
-    saved = {k: os.environ.get(k) for k in ("MINARI_DATASETS_PATH", "LWAIL_CACHE")}
-    os.environ["MINARI_DATASETS_PATH"] = str(home / "minari")
-    os.environ["LWAIL_CACHE"] = str(home / "cache")
-    yield home
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
+    with data_home(home):
+        yield home
 
 
 def record_linear_policy(task_name: str, dataset_id: str, episodes: int = 3) -> str:
