@@ -8,12 +8,15 @@
   practical ceiling of this machine.
 - `lwail --seeds`: the same loop training `--seeds` seeds in one process (stacked TD3
   updates), per seed beside the separate loop above.
+- `lwail`, compiled the other way: `compile=on` on CPU (opt-in there), `off` on a GPU.
 - `icvf`: ICVF pretraining (`train_icvf`: goal sampling from a random Hopper dataset, then the
   update), beside `icvf-bare`, the same update on one pre-sampled batch: its ceiling.
 
 Only ratios within one run mean anything: absolute rates drift 2x with machine load.
-Usage: python bench/throughput.py [--threads 1] [--steps 4000] [--seeds 5] [--icvf-steps 500]
-       [--out bench/results]
+
+Usage: python bench/throughput.py [--device cpu|cuda] [--threads 1] [--steps 4000] [--seeds 5]
+       [--peer-steps N] [--icvf-steps 500] [--out bench/results]
+On a GPU machine: `bench/gpu.sh` (the wheels it needs: `bench/gpu_wheels.sh`).
 """
 
 from __future__ import annotations
@@ -49,10 +52,14 @@ WARMUP = 10_000
 """The paper's uniform-random phase; the critic has pretrained (step 4000) before it ends."""
 
 
-def lwail_loop(steps: int, workdir: Path, seeds: int = 1) -> dict[str, Any]:
+def lwail_loop(
+    steps: int, workdir: Path, seeds: int = 1, compile: str = "off", device: str = "cpu"
+) -> dict[str, Any]:
     """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times;
     with `seeds` > 1, that many seeds in one process (`train_off_policy_seeds`), whose rate is
-    env steps per second summed over the seeds."""
+    env steps per second summed over the seeds. `compile`: the config's field ('off' is what a
+    paper run on CPU does, 'on' what one on a GPU does). On a GPU the section times are those
+    of the launches, not of the kernels."""
     from lwail.data.demos import expert_demonstrations
     from lwail.data.random import random_dataset
     from lwail.encoders import encoder_for
@@ -74,6 +81,8 @@ def lwail_loop(steps: int, workdir: Path, seeds: int = 1) -> dict[str, Any]:
             eval_episodes=1,
             encoder=str(encoder_path),
             expert_dataset=expert_id,
+            compile=compile,
+            device=device,
         )
         for seed in range(seeds)
     ]
@@ -85,7 +94,7 @@ def lwail_loop(steps: int, workdir: Path, seeds: int = 1) -> dict[str, Any]:
             expert_obs=demos.observations,
             expert_next_obs=demos.next_observations,
             learning_starts=config.learning_starts,
-            device="cpu",
+            device=device,
             generator=torch.Generator().manual_seed(config.seed + 1),
             cache_capacity=config.total_steps,
         )
@@ -103,7 +112,7 @@ def lwail_loop(steps: int, workdir: Path, seeds: int = 1) -> dict[str, Any]:
     return {"steps_per_s": rate, "ms_per_step": {k: round(v, 3) for k, v in sections.items()}}
 
 
-def sb3_td3(steps: int) -> dict[str, float]:
+def sb3_td3(steps: int, device: str = "cpu") -> dict[str, float]:
     """SB3 TD3, same nets/batch/update ratio, timed over the last `steps` env steps."""
     import gymnasium as gym
     from stable_baselines3 import TD3
@@ -133,7 +142,7 @@ def sb3_td3(steps: int) -> dict[str, float]:
         policy_delay=2,
         action_noise=NormalActionNoise(np.zeros(3), 0.1 * np.ones(3)),
         policy_kwargs={"net_arch": [256, 256]},
-        device="cpu",
+        device=device,
         seed=0,
     )
     clock = Clock()
@@ -141,21 +150,29 @@ def sb3_td3(steps: int) -> dict[str, float]:
     return {"steps_per_s": steps / (time.perf_counter() - clock.start)}
 
 
-def bare_updates(updates: int, obs_dim: int = 11, act_dim: int = 3) -> dict[str, float]:
+def bare_updates(
+    updates: int, obs_dim: int = 11, act_dim: int = 3, device: str = "cpu"
+) -> dict[str, float]:
     """A plain TD3 update loop on random data, as CleanRL writes it: the ceiling."""
-    gen = torch.Generator().manual_seed(0)
+    gen = torch.Generator(device=device).manual_seed(0)
     size = 100_000
-    obs, next_obs = torch.randn(size, obs_dim, generator=gen), torch.randn(size, obs_dim)
-    actions, rewards = torch.rand(size, act_dim) * 2 - 1, torch.randn(size)
-    dones = torch.zeros(size)
-    actor = mlp(obs_dim, (256, 256), act_dim)
-    q1, q2 = mlp(obs_dim + act_dim, (256, 256), 1), mlp(obs_dim + act_dim, (256, 256), 1)
+    rand = lambda *shape: torch.randn(shape, generator=gen, device=device)  # noqa: E731
+    obs, next_obs, actions, rewards = (
+        rand(size, obs_dim),
+        rand(size, obs_dim),
+        rand(size, act_dim),
+        rand(size),
+    )
+    actions, dones = actions.clamp(-1, 1), torch.zeros(size, device=device)
+    actor = mlp(obs_dim, (256, 256), act_dim).to(device)
+    q1 = mlp(obs_dim + act_dim, (256, 256), 1).to(device)
+    q2 = mlp(obs_dim + act_dim, (256, 256), 1).to(device)
     actor_t, q1_t, q2_t = copy.deepcopy(actor), copy.deepcopy(q1), copy.deepcopy(q2)
     q_opt = torch.optim.Adam([*q1.parameters(), *q2.parameters()], lr=1e-3)
     actor_opt = torch.optim.Adam(actor.parameters(), lr=3e-4)
 
     def step(i: int) -> None:
-        idx = torch.randint(0, size, (256,), generator=gen)
+        idx = torch.randint(0, size, (256,), generator=gen, device=device)
         s, a, r, s2, d = obs[idx], actions[idx], rewards[idx], next_obs[idx], dones[idx]
         with torch.no_grad():
             noise = (torch.randn_like(a) * 0.2).clamp(-0.5, 0.5)
@@ -179,13 +196,21 @@ def bare_updates(updates: int, obs_dim: int = 11, act_dim: int = 3) -> dict[str,
 
     for i in range(200):
         step(i)
+    synchronize(device)
     start = time.perf_counter()
     for i in range(updates):
         step(i)
+    synchronize(device)
     return {"updates_per_s": updates / (time.perf_counter() - start)}
 
 
-def icvf_rates(steps: int) -> dict[str, float]:
+def synchronize(device: str) -> None:
+    """Wait for the GPU's queued kernels, so that a clock reading counts them."""
+    if device == "cuda":
+        torch.cuda.synchronize()
+
+
+def icvf_rates(steps: int, device: str = "cpu") -> dict[str, float]:
     """ICVF gradient steps per second: `train_icvf` as `lwail icvf train` runs it, and the same
     update on one fixed batch (no sampling), each after 20 warm-up steps."""
     from lwail.data.demos import transitions
@@ -195,67 +220,103 @@ def icvf_rates(steps: int) -> dict[str, float]:
     data = transitions(collect_random(get_task("hopper"), 20_000, seed=0))
     arrays = (data.observations, data.next_observations, data.trajectory_ends)
     config = ICVFConfig()
-    train_icvf(*arrays, 20, config, progress=False)
+    train_icvf(*arrays, 20, config, device=device, progress=False)
     start = time.perf_counter()
-    train_icvf(*arrays, steps, config, progress=False)
+    train_icvf(*arrays, steps, config, device=device, progress=False)
     loop = steps / (time.perf_counter() - start)
-    model = ICVF(data.observations.shape[1], config)
-    batch = GoalSampler(*arrays, config, np.random.default_rng(0), "cpu").sample(config.batch_size)
+    model = ICVF(data.observations.shape[1], config).to(device)
+    sampler = GoalSampler(*arrays, config, np.random.default_rng(0), device)
+    batch = sampler.sample(config.batch_size)
     for _ in range(20):
         model.update(batch)
+    synchronize(device)
     start = time.perf_counter()
     for _ in range(steps):
         model.update(batch)
+    synchronize(device)
     bare = steps / (time.perf_counter() - start)
     return {"icvf_steps_per_s": loop, "icvf_bare_steps_per_s": bare}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--steps", type=int, default=4000, help="measured env steps per loop")
+    parser.add_argument(
+        "--peer-steps",
+        type=int,
+        help="measured steps of the peers (SB3, the bare loop, LWAIL compiled the other way); "
+        "default: --steps on CPU, --steps / 10 on a GPU",
+    )
     parser.add_argument("--icvf-steps", type=int, default=500, help="measured ICVF steps")
     parser.add_argument("--seeds", type=int, default=5, help="seeds of the batched-seeds loop")
     parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    device, gpu = args.device, args.device == "cuda"
+    if gpu and not torch.cuda.is_available():
+        print("bench: --device cuda asked, but torch sees no CUDA device", file=sys.stderr)
+        return 2
+    peer_steps = args.peer_steps or (args.steps // 10 if gpu else args.steps)
+    # what a paper run does on this device (compile="auto"), and the other way, for the record
+    usual, other = ("on", "off") if gpu else ("off", "on")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ.setdefault("MINARI_DATASETS_PATH", str(Path(tmp) / "minari"))
         os.environ.setdefault("LWAIL_CACHE", str(Path(tmp) / "cache"))
-        print(f"bench: {args.steps} measured steps each, {args.threads} thread(s)", flush=True)
-        # the ceiling is measured before and after the two loops and averaged, so that a
-        # change of machine load during the run biases the ratios less
-        before = bare_updates(args.steps)["updates_per_s"]
+        print(
+            f"bench on {device}: {args.steps} measured steps ({peer_steps} for the peers), "
+            f"{args.threads} thread(s)",
+            flush=True,
+        )
+        # the ceiling is measured before and after the loops and averaged, so that a change
+        # of machine load during the run biases the ratios less
+        before = bare_updates(peer_steps, device=device)["updates_per_s"]
         print(f"bare TD3 update loop: {before:.1f} updates/s", flush=True)
-        sb3 = sb3_td3(args.steps)
+        sb3 = sb3_td3(peer_steps, device)
         print(f"SB3 TD3:              {sb3['steps_per_s']:.1f} env steps/s", flush=True)
-        lwail = lwail_loop(args.steps, Path(tmp))
+        lwail = lwail_loop(args.steps, Path(tmp), compile=usual, device=device)
         print(f"LWAIL loop:           {lwail['steps_per_s']:.1f} env steps/s", flush=True)
-        batched = lwail_loop(args.steps // args.seeds, Path(tmp), seeds=args.seeds)
+        lwail_other = lwail_loop(peer_steps, Path(tmp), compile=other, device=device)
+        print(
+            f"LWAIL loop, compile={other}: {lwail_other['steps_per_s']:.1f} env steps/s",
+            flush=True,
+        )
+        batched = lwail_loop(
+            args.steps // args.seeds, Path(tmp), seeds=args.seeds, compile=usual, device=device
+        )
         print(
             f"LWAIL, {args.seeds} seeds in one process: {batched['steps_per_s']:.1f} env steps/s "
             "summed over the seeds",
             flush=True,
         )
-        after = bare_updates(args.steps)["updates_per_s"]
+        after = bare_updates(peer_steps, device=device)["updates_per_s"]
         print(f"bare TD3 update loop: {after:.1f} updates/s (again)", flush=True)
         bare = {"updates_per_s": (before + after) / 2, "before": before, "after": after}
-        icvf = icvf_rates(args.icvf_steps)
+        icvf = icvf_rates(args.icvf_steps, device)
         print(
             f"ICVF pretraining:     {icvf['icvf_steps_per_s']:.1f} steps/s "
             f"(same update, fixed batch: {icvf['icvf_bare_steps_per_s']:.1f})",
             flush=True,
         )
     result = {
+        "device": torch.cuda.get_device_name() if gpu else "cpu",
         "threads": args.threads,
         "measured_steps": args.steps,
+        "peer_measured_steps": peer_steps,
+        "lwail_compile": usual,
         "lwail_steps_per_s": round(lwail["steps_per_s"], 1),
+        f"lwail_compile_{other}_steps_per_s": round(lwail_other["steps_per_s"], 1),
         "sb3_td3_steps_per_s": round(sb3["steps_per_s"], 1),
         "bare_updates_per_s": round(bare["updates_per_s"], 1),
         "bare_updates_per_s_before_after": [round(before, 1), round(after, 1)],
         "lwail_over_sb3": round(lwail["steps_per_s"] / sb3["steps_per_s"], 3),
         "lwail_over_bare": round(lwail["steps_per_s"] / bare["updates_per_s"], 3),
+        f"lwail_compile_{other}_over_{usual}": round(
+            lwail_other["steps_per_s"] / lwail["steps_per_s"], 3
+        ),
         "lwail_ms_per_step": lwail["ms_per_step"],
+        "lwail_minutes_per_1m_steps": round(1e6 / lwail["steps_per_s"] / 60, 1),
         "batched_seeds": args.seeds,
         "batched_steps_per_s_summed": round(batched["steps_per_s"], 1),
         "batched_per_seed_over_separate": round(batched["steps_per_s"] / lwail["steps_per_s"], 3),
@@ -267,8 +328,11 @@ def main() -> int:
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
     lines = [
-        f"LWAIL / SB3 TD3: {result['lwail_over_sb3']:.2f}x (target >= 1.2)",
-        f"LWAIL / bare loop: {result['lwail_over_bare']:.2f} (target >= 0.85)",
+        f"LWAIL / SB3 TD3: {result['lwail_over_sb3']:.2f}x" + ("" if gpu else " (target >= 1.2)"),
+        f"LWAIL / bare loop: {result['lwail_over_bare']:.2f}"
+        + ("" if gpu else " (target >= 0.85)"),
+        f"LWAIL compile={other} / compile={usual}: "
+        f"{result[f'lwail_compile_{other}_over_{usual}']:.2f}",
         "LWAIL ms per step: "
         + ", ".join(f"{k} {v:.2f}" for k, v in sorted(lwail["ms_per_step"].items())),
         f"LWAIL, {args.seeds} seeds batched / separate runs, per seed: "
@@ -276,10 +340,19 @@ def main() -> int:
         f"ICVF / its bare update: {result['icvf_over_bare']:.2f} "
         f"({result['icvf_steps_per_s']:.1f} vs {result['icvf_bare_steps_per_s']:.1f} steps/s)",
     ]
+    if gpu:
+        lines += [
+            f"LWAIL, one run on {result['device']}: {result['lwail_steps_per_s']:.1f} env steps/s "
+            f"over {args.steps} steps (target >= 1000 on an H100); 1M steps: "
+            f"{result['lwail_minutes_per_1m_steps']} min",
+            f"LWAIL, {args.seeds} seeds: {result['batched_steps_per_s_summed']:.1f} env steps/s "
+            "summed (target >= 4000 on an H100)",
+        ]
     print("\n".join(lines))
     out = Path(args.out)
-    write_json(out / f"throughput-{args.threads}thread.json", result)
-    write_text(out / f"throughput-{args.threads}thread.txt", "\n".join(lines) + "\n")
+    name = f"throughput-{args.threads}thread" if not gpu else "throughput-cuda"
+    write_json(out / f"{name}.json", result)
+    write_text(out / f"{name}.txt", "\n".join(lines) + "\n")
     return 0
 
 

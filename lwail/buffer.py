@@ -14,6 +14,15 @@ RewardFn = Callable[[Tensor, Tensor], Tensor]
 """(B, obs) states, (B, obs) next states -> (B,) rewards: how a learner scores a transition."""
 
 
+def to_device(array: np.ndarray, device: torch.device) -> Tensor:
+    """A float32 host array on `device`. On a GPU the copy goes through pinned memory and does
+    not wait for the kernels already queued (a copy from pageable memory would)."""
+    tensor = torch.from_numpy(np.ascontiguousarray(array, dtype=np.float32))
+    if device.type == "cuda":
+        return tensor.pin_memory().to(device, non_blocking=True)
+    return tensor.to(device)
+
+
 class ReplayBuffer:
     """A ring buffer of (s, a, r, s', terminated).
 
@@ -43,20 +52,23 @@ class ReplayBuffer:
         reward: float,
         next_obs: np.ndarray,
         term: bool,
-        learned_reward: float = 0.0,
-    ) -> None:
-        """Store one transition at `self.position` (read it first to index a cache);
-        `learned_reward` is its reward at collection time, if any."""
-        i = self.position
-        self.obs[i] = torch.as_tensor(obs, dtype=torch.float32)
-        self.actions[i] = torch.as_tensor(action, dtype=torch.float32)
-        self.rewards[i] = float(reward)
-        self.next_obs[i] = torch.as_tensor(next_obs, dtype=torch.float32)
-        self.terminated[i] = float(term)
-        self.learned_rewards[i] = learned_reward
+    ) -> tuple[Tensor, Tensor]:
+        """Store one transition at `self.position` (read it first to index a cache). It
+        travels to the device in one copy; returns its (obs,) state and next state there."""
+        i, o, a = self.position, self.obs.shape[1], self.actions.shape[1]
+        row = to_device(
+            np.concatenate([obs, action, next_obs, [reward, float(term), 0.0]], dtype=np.float32),
+            self.device,
+        )
+        self.obs[i] = row[:o]
+        self.actions[i] = row[o : o + a]
+        self.next_obs[i] = row[o + a : 2 * o + a]
+        # the learned reward is 0 until a learner on the eager path scores it
+        self.rewards[i], self.terminated[i], self.learned_rewards[i] = row[2 * o + a :]
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         self.added += 1
+        return row[:o], row[o + a : 2 * o + a]
 
     def recent(self, count: int) -> tuple[Tensor, Tensor]:
         """The last `count` added (s, s') pairs, oldest first."""

@@ -22,6 +22,10 @@ from lwail.td3 import TD3Config
 
 Scale = Literal["paper", "quick", "demo", "smoke"]
 
+COMPILE_MIN_UPDATES = 50_000
+"""`compile="auto"` compiles GPU runs of TD3 learners that make at least this many updates:
+compiling takes 10-60 s, repaid by the kernel launches it saves."""
+
 
 @dataclass(frozen=True)
 class RunConfig:
@@ -72,6 +76,9 @@ class OffPolicyConfig(RunConfig):
     learning_starts: int = 4000
     """TD3 updates (one per env step) begin once this many transitions are in; for LWAIL the
     critic pretrains on exactly these random-action transitions."""
+    compile: Literal["auto", "on", "off"] = "auto"
+    """torch.compile of the TD3 update (`lwail.trainer.compile_mode`): 'auto' compiles GPU runs
+    of at least COMPILE_MIN_UPDATES updates, where its start-up is repaid."""
     relabel: Literal["lazy", "eager"] = "lazy"
     """How learned rewards follow the reward model: 'lazy' scores each sampled batch with the
     current model; 'eager' relabels the whole buffer after every update. Same numbers."""
@@ -187,6 +194,8 @@ def validate(config: RunConfig) -> None:
     if config.seed < 0:
         raise UserError(f"seed must be >= 0, got {config.seed}")
     choose("device", config.device.split(":")[0], ("cpu", "cuda"))
+    if isinstance(config, OffPolicyConfig):
+        choose("compile", config.compile, ("auto", "on", "off"))
     if isinstance(config, OffPolicyConfig) and config.start_steps < 0:
         raise UserError(f"start_steps must be >= 0, got {config.start_steps}")
     critic = getattr(config, "critic", None)

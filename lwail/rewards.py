@@ -103,8 +103,16 @@ class WassersteinReward:
         device: torch.device | str,
         generator: torch.Generator,
         cache_capacity: int | None = None,
+        score_whole_batch: bool | None = None,
     ) -> None:
+        """`score_whole_batch` (default: on a GPU): score every sampled pair from the cached
+        embeddings, rather than only those the current critic has not scored. The same
+        rewards; picking the stale ones costs a host sync per step, which a GPU feels more
+        than the small critic's forward pass."""
         self.encoder = encoder
+        self.score_whole_batch = (
+            torch.device(device).type == "cuda" if score_whole_batch is None else score_whole_batch
+        )
         self.config = config
         self.learning_starts = learning_starts
         self.generator = generator
@@ -202,6 +210,9 @@ class WassersteinReward:
         if self.phi_obs is None or self.phi_next_obs is None or batch.index is None:
             return self.pair_rewards(batch.obs, batch.next_obs)
         index = batch.index
+        if self.score_whole_batch:
+            with torch.no_grad():
+                return pseudo_reward(self.critic, self.phi_obs[index], self.phi_next_obs[index])
         stale = index[self.scored_by[index] != self.updates]
         if len(stale):
             with torch.no_grad():

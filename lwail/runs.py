@@ -19,10 +19,14 @@ import platform
 import subprocess
 import time
 from collections import defaultdict
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from torch import Tensor
 
 from lwail.errors import UserError
 from lwail.io import write_json, write_text
@@ -179,16 +183,26 @@ TRAIN_LOG_EVERY = 1000
 """Env steps between rows of train.csv."""
 
 
+def mean(values: Sequence[float | Tensor]) -> float:
+    """The mean of floats, or of 0-d tensors (stacked on their device: one transfer)."""
+    if isinstance(values[0], float | int):
+        return float(np.mean(values))
+    import torch  # only where tensors already are: the report reads runs without torch
+
+    return torch.stack(list(values)).double().mean().item()  # type: ignore[arg-type]
+
+
 class TrainStats:
     """Per-update stats and finished episodes' returns, averaged into one train.csv row every
     `every` env steps; a non-finite mean stops the run (`what` names the update)."""
 
     def __init__(self, run: Run, what: str, every: int = TRAIN_LOG_EVERY) -> None:
         self.run, self.what, self.every = run, what, every
-        self.means: dict[str, list[float]] = defaultdict(list)
+        self.means: dict[str, list[float | Tensor]] = defaultdict(list)
         self.episode_returns: list[float] = []
 
-    def add(self, info: dict[str, float]) -> None:
+    def add(self, info: Mapping[str, float | Tensor]) -> None:
+        """One update's stats: floats, or 0-d tensors left on their device until the row."""
         for key, value in info.items():
             self.means[key].append(value)
 
@@ -199,7 +213,7 @@ class TrainStats:
         """After env step `step`: write the row if one is due."""
         if step % self.every or not self.means:
             return
-        row = {key: float(np.mean(values)) for key, values in self.means.items()}
+        row = {key: mean(values) for key, values in self.means.items()}
         check_finite(row, f"{self.what} before step {step}")
         if self.episode_returns:
             row["train/episode_return"] = float(np.mean(self.episode_returns))

@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from lwail.td3 import TD3, Actor, Batch, TD3Config
+from lwail.td3 import TD3, Actor, Batch, CompiledSteps, TD3Config
 
 
 class StackedMLP(nn.Module):
@@ -57,7 +57,7 @@ class StackedMLP(nn.Module):
         return x
 
 
-class StackedTD3:
+class StackedTD3(CompiledSteps):
     """The TD3 update of K seeds at once; seed k's numbers are those of `agents[k]` trained
     alone, up to the float rounding of batched matmuls."""
 
@@ -78,6 +78,7 @@ class StackedTD3:
         critic = [*self.q1.parameters(), *self.q2.parameters()]
         self.critic_optimizer = torch.optim.Adam(critic, c.critic_lr, fused=fused)
         self.updates = 0
+        self.compile_steps(first.compile_mode)
 
     def __len__(self) -> int:
         return len(self.generators)
@@ -104,50 +105,74 @@ class StackedTD3:
     def _policy(self, net: StackedMLP, obs: Tensor) -> Tensor:
         return self.max_action * torch.tanh(net(obs))
 
-    def update(self, batches: Sequence[Batch]) -> list[dict[str, float]]:
-        """One TD3 update of every seed, seed k on `batches[k]`; returns each seed's stats."""
+    def critic_loss(
+        self,
+        obs: Tensor,
+        actions: Tensor,
+        rewards: Tensor,
+        next_obs: Tensor,
+        terminated: Tensor,
+        noise: Tensor,
+    ) -> tuple[Tensor, Tensor]:
+        """(K,) critic losses (TD3's target, as `td3_target` computes it) and (K,) Q1 means,
+        on (K, B, ...) batches and (K, B, act) standard normal noise."""
         c = self.config
-        self.updates += 1
-        obs = torch.stack([b.obs for b in batches])
-        actions = torch.stack([b.actions for b in batches])
-        rewards = torch.stack([b.rewards for b in batches])
-        next_obs = torch.stack([b.next_obs for b in batches])
-        terminated = torch.stack([b.terminated for b in batches])
         bound = self.max_action
         with torch.no_grad():
-            noise = torch.stack(
-                [
-                    torch.randn(b.actions.shape, generator=g, device=b.actions.device)
-                    for b, g in zip(batches, self.generators, strict=True)
-                ]
-            ) * (c.policy_noise * bound)
-            noise = noise.clamp(-c.noise_clip * bound, c.noise_clip * bound)
+            noise = (noise * (c.policy_noise * bound)).clamp(
+                -c.noise_clip * bound, c.noise_clip * bound
+            )
             next_action = (self._policy(self.actor_target, next_obs) + noise).clamp(-bound, bound)
             x_next = torch.cat([next_obs, next_action], -1)
             next_q = torch.min(self.q1_target(x_next), self.q2_target(x_next)).squeeze(-1)
             target = rewards + c.gamma * (1.0 - terminated) * next_q
         x = torch.cat([obs, actions], -1)
         q1, q2 = self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
-        critic_losses = ((q1 - target) ** 2).mean(1) + ((q2 - target) ** 2).mean(1)
+        losses = ((q1 - target) ** 2).mean(1) + ((q2 - target) ** 2).mean(1)
+        return losses, q1.detach().mean(1)
+
+    def actor_loss(self, obs: Tensor) -> Tensor:
+        """(K,) actor losses, -Q1(s, pi(s)) averaged over each seed's batch."""
+        policy_action = self._policy(self.actor, obs)
+        return -self.q1(torch.cat([obs, policy_action], -1)).squeeze(-1).mean(1)
+
+    def update_targets(self) -> None:
+        with torch.no_grad():
+            for net, target_net in (
+                (self.q1, self.q1_target),
+                (self.q2, self.q2_target),
+                (self.actor, self.actor_target),
+            ):
+                torch._foreach_lerp_(
+                    list(target_net.parameters()), list(net.parameters()), self.config.tau
+                )
+
+    def update(self, batches: Sequence[Batch]) -> list[dict[str, Tensor]]:
+        """One TD3 update of every seed, seed k on `batches[k]`; returns each seed's stats
+        (0-d tensors, left on the device)."""
+        self.updates += 1
+        stack = lambda field: torch.stack([getattr(b, field) for b in batches])  # noqa: E731
+        noise = torch.stack(
+            [
+                torch.randn(b.actions.shape, generator=g, device=b.actions.device)
+                for b, g in zip(batches, self.generators, strict=True)
+            ]
+        )
+        obs = stack("obs")
+        critic_losses, q = self._critic_loss(
+            obs, stack("actions"), stack("rewards"), stack("next_obs"), stack("terminated"), noise
+        )
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_losses.sum().backward()
-        self.critic_optimizer.step()
-        columns = {"td3/critic_loss": critic_losses, "td3/q": q1.mean(1)}
-        if self.updates % c.policy_delay == 0:
-            policy_action = self._policy(self.actor, obs)
-            actor_losses = -self.q1(torch.cat([obs, policy_action], -1)).squeeze(-1).mean(1)
+        self._critic_optimizer_step()
+        columns = {"td3/critic_loss": critic_losses.detach(), "td3/q": q}
+        if self.updates % self.config.policy_delay == 0:
+            actor_losses = self._actor_loss(obs)
             self.actor_optimizer.zero_grad(set_to_none=True)
-            actor_losses.sum().backward()
-            self.actor_optimizer.step()
-            with torch.no_grad():
-                for net, target_net in (
-                    (self.q1, self.q1_target),
-                    (self.q2, self.q2_target),
-                    (self.actor, self.actor_target),
-                ):
-                    torch._foreach_lerp_(
-                        list(target_net.parameters()), list(net.parameters()), c.tau
-                    )
-            columns["td3/actor_loss"] = actor_losses
-        values = {key: column.detach().tolist() for key, column in columns.items()}
-        return [{key: v[k] for key, v in values.items()} for k in range(len(batches))]
+            # The critics are fixed in this step: only the actors' gradients are computed.
+            actor_losses.sum().backward(inputs=list(self.actor.parameters()))
+            self._actor_optimizer_step()
+            self._update_targets()
+            columns["td3/actor_loss"] = actor_losses.detach()
+        columns = self.kept(columns)
+        return [{key: column[k] for key, column in columns.items()} for k in range(len(batches))]

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
@@ -89,18 +89,17 @@ def td3_target(
     gamma: float,
     policy_noise: float,
     noise_clip: float,
-    generator: torch.Generator | None = None,
+    noise: Tensor,
 ) -> Tensor:
     """r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))), eps ~ N(0, sigma).
 
-    Noise and its clip scale with the action bound; the noisy action is clipped to the bound.
+    `noise` is a standard normal draw shaped like the actions (drawn by the caller, with its
+    seed's generator); noise and its clip scale with the action bound, and the noisy action is
+    clipped to the bound.
     """
     with torch.no_grad():
         bound = actor_target.max_action
-        noise = torch.randn(
-            batch.actions.shape, generator=generator, device=batch.actions.device
-        ) * (policy_noise * bound)
-        noise = noise.clamp(-noise_clip * bound, noise_clip * bound)
+        noise = (noise * (policy_noise * bound)).clamp(-noise_clip * bound, noise_clip * bound)
         next_action = (actor_target(batch.next_obs) + noise).clamp(-bound, bound)
         q1, q2 = critic_target(batch.next_obs, next_action)
         return batch.rewards + gamma * (1.0 - batch.terminated) * torch.min(q1, q2)
@@ -110,7 +109,43 @@ def adam(params: Iterator[nn.Parameter], lr: float, fused: bool) -> torch.optim.
     return torch.optim.Adam(params, lr=lr, fused=fused)
 
 
-class TD3:
+CompileMode = Literal["default", "reduce-overhead"]
+"""torch.compile's modes we use: 'default' (fused kernels; CPU) and 'reduce-overhead' (the same,
+replayed as CUDA graphs; GPU)."""
+
+
+def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable[..., Any]:
+    """`function` under torch.compile in `mode`, or as it is when `mode` is None."""
+    return function if mode is None else torch.compile(function, mode=mode)
+
+
+class CompiledSteps:
+    """The update's pieces (a learner's `critic_loss`, `actor_loss`, optimizer steps and
+    `update_targets`) bound once, under torch.compile or as they are; shared by `TD3` and the
+    stacked seeds' `lwail.stacked.StackedTD3`."""
+
+    critic_optimizer: torch.optim.Optimizer
+    actor_optimizer: torch.optim.Optimizer
+    critic_loss: Callable[..., tuple[Tensor, Tensor]]
+    actor_loss: Callable[..., Tensor]
+    update_targets: Callable[[], None]
+
+    def compile_steps(self, mode: CompileMode | None) -> None:
+        self.compile_mode = mode
+        self._critic_loss = compiled(self.critic_loss, mode)
+        self._actor_loss = compiled(self.actor_loss, mode)
+        self._critic_optimizer_step = compiled(self.critic_optimizer.step, mode)
+        self._actor_optimizer_step = compiled(self.actor_optimizer.step, mode)
+        self._update_targets = compiled(self.update_targets, mode)
+
+    def kept(self, stats: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The step's stats, copied where CUDA graphs would overwrite them at the next replay."""
+        if self.compile_mode == "reduce-overhead":
+            return {key: value.clone() for key, value in stats.items()}
+        return stats
+
+
+class TD3(CompiledSteps):
     """Networks, targets, optimizers and the update counter that times the policy delay."""
 
     def __init__(
@@ -123,9 +158,11 @@ class TD3:
         device: torch.device | str = "cpu",
         generator: torch.Generator | None = None,
         fused: bool = True,
+        compile_mode: CompileMode | None = None,
     ) -> None:
-        """`fused`: Adam's fused kernel (one pass over all parameters); tests show it matches
-        the per-parameter loop to float tolerance."""
+        """`fused`: Adam's fused kernel (one pass over all parameters). `compile_mode`: run the
+        losses, the optimizer steps and the target update under torch.compile. Tests show both
+        match the plain per-op path to float tolerance."""
         self.config = config
         self.generator = generator
         self.actor = Actor(obs_dim, act_dim, max_action, config.hidden).to(device)
@@ -135,16 +172,16 @@ class TD3:
         self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr, fused)
         self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr, fused)
         self.updates = 0
+        self.compile_steps(compile_mode)
 
     def act(self, obs: Tensor) -> Tensor:
         """The deterministic action for (B, obs) or (obs,) observations."""
         with torch.no_grad():
             return self.actor(obs)
 
-    def update(self, batch: Batch) -> dict[str, float]:
-        """One critic step; every `policy_delay` updates one actor step and the target updates."""
+    def critic_loss(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """Both critics' squared TD errors against the TD3 target, and Q1's mean (a stat)."""
         c = self.config
-        self.updates += 1
         target = td3_target(
             self.critic_target,
             self.actor_target,
@@ -152,29 +189,47 @@ class TD3:
             c.gamma,
             c.policy_noise,
             c.noise_clip,
-            self.generator,
+            noise,
         )
         q1, q2 = self.critic(batch.obs, batch.actions)
-        critic_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+        return F.mse_loss(q1, target) + F.mse_loss(q2, target), q1.detach().mean()
+
+    def actor_loss(self, obs: Tensor) -> Tensor:
+        """-Q1(s, pi(s)), averaged: the deterministic policy gradient's loss."""
+        return -self.critic.q1(torch.cat([obs, self.actor(obs)], -1)).mean()
+
+    def update_targets(self) -> None:
+        """Polyak averaging of both target networks toward the online ones."""
+        with torch.no_grad():
+            for net, target_net in (
+                (self.critic, self.critic_target),
+                (self.actor, self.actor_target),
+            ):
+                torch._foreach_lerp_(
+                    list(target_net.parameters()), list(net.parameters()), self.config.tau
+                )
+
+    def update(self, batch: Batch) -> dict[str, Tensor]:
+        """One critic step; every `policy_delay` updates one actor step and the target updates.
+        Returns the step's stats as 0-d tensors, left on the device (no host sync per update)."""
+        self.updates += 1
+        noise = torch.randn(
+            batch.actions.shape, generator=self.generator, device=batch.actions.device
+        )
+        critic_loss, q = self._critic_loss(batch, noise)
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.backward()
-        self.critic_optimizer.step()
-        info = {"td3/critic_loss": critic_loss.item(), "td3/q": q1.mean().item()}
-        if self.updates % c.policy_delay == 0:
-            actor_loss = -self.critic.q1(torch.cat([batch.obs, self.actor(batch.obs)], -1)).mean()
+        self._critic_optimizer_step()
+        info = {"td3/critic_loss": critic_loss.detach(), "td3/q": q}
+        if self.updates % self.config.policy_delay == 0:
+            actor_loss = self._actor_loss(batch.obs)
             self.actor_optimizer.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_optimizer.step()
-            with torch.no_grad():
-                for net, target_net in (
-                    (self.critic, self.critic_target),
-                    (self.actor, self.actor_target),
-                ):
-                    torch._foreach_lerp_(
-                        list(target_net.parameters()), list(net.parameters()), c.tau
-                    )
-            info["td3/actor_loss"] = actor_loss.item()
-        return info
+            # The critic is fixed in this step: only the actor's gradients are computed.
+            actor_loss.backward(inputs=list(self.actor.parameters()))
+            self._actor_optimizer_step()
+            self._update_targets()
+            info["td3/actor_loss"] = actor_loss.detach()
+        return self.kept(info)
 
     def state_dict(self) -> dict[str, Any]:
         return {

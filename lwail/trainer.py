@@ -22,8 +22,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from lwail.buffer import ReplayBuffer
-from lwail.config import OffPolicyConfig
+from lwail.buffer import ReplayBuffer, to_device
+from lwail.config import COMPILE_MIN_UPDATES, OffPolicyConfig
 from lwail.evaluation import evaluate
 from lwail.profiling import Stopwatch
 from lwail.progress import Progress
@@ -31,7 +31,7 @@ from lwail.rewards import RewardSource
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
 from lwail.stacked import StackedTD3
 from lwail.tasks import get_task
-from lwail.td3 import TD3, Batch
+from lwail.td3 import TD3, Batch, CompileMode
 
 TRUE_REWARD = "true_reward"
 """The info key where an env wrapper that replaces the reward keeps the env's own."""
@@ -91,7 +91,7 @@ class Agents(Protocol):
 
     def act(self, k: int, obs: torch.Tensor) -> torch.Tensor: ...
 
-    def update(self, batches: Sequence[Batch]) -> list[dict[str, float]]: ...
+    def update(self, batches: Sequence[Batch]) -> list[dict[str, torch.Tensor]]: ...
 
 
 class SingleAgent:
@@ -104,7 +104,7 @@ class SingleAgent:
     def act(self, k: int, obs: torch.Tensor) -> torch.Tensor:
         return self.agent.act(obs)
 
-    def update(self, batches: Sequence[Batch]) -> list[dict[str, float]]:
+    def update(self, batches: Sequence[Batch]) -> list[dict[str, torch.Tensor]]:
         return [self.agent.update(batches[0])]
 
 
@@ -125,7 +125,23 @@ def make_agent(config: OffPolicyConfig) -> TD3:
         config=config.td3,
         device=device,
         generator=generator,
+        compile_mode=compile_mode(config),
     )
+
+
+def compile_mode(config: OffPolicyConfig) -> CompileMode | None:
+    """How the run's TD3 update is compiled: not at all, into fused kernels (CPU), or into
+    fused kernels replayed as CUDA graphs (GPU). 'auto' compiles long runs on a GPU only: on
+    CPU the compiled update was no faster inside the loop (`make bench`)."""
+    gpu = torch.device(config.device).type == "cuda"
+    if config.compile == "auto":
+        updates = config.total_steps - config.learning_starts + 1
+        on = gpu and updates >= COMPILE_MIN_UPDATES
+    else:
+        on = config.compile == "on"
+    if not on:
+        return None
+    return "reduce-overhead" if gpu else "default"
 
 
 @dataclass
@@ -176,8 +192,7 @@ def train_seeds(
 
     def policy(k: int) -> Callable[[np.ndarray], np.ndarray]:
         def act(obs: np.ndarray) -> np.ndarray:
-            obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)
-            return agents.act(k, obs_t).cpu().numpy()
+            return agents.act(k, to_device(obs, device)).cpu().numpy()
 
         return act
 
@@ -216,7 +231,7 @@ def train_seeds(
             with watch("td3"):
                 infos = agents.update(batches)
             for seed, batch, info in zip(seeds, batches, infos, strict=True):
-                seed.stats_log.add({**info, "train/reward": batch.rewards.mean().item()})
+                seed.stats_log.add({**info, "train/reward": batch.rewards.mean()})
         for seed in seeds:
             seed.stats_log.step(step)
 
@@ -260,15 +275,13 @@ def collect(
         next_obs, env_reward, terminated, truncated, info = seed.env.step(action)
     if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
         raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
-    device = seed.buffer.device
-    obs_t = torch.as_tensor(obs, dtype=torch.float32, device=device)[None]
-    next_obs_t = torch.as_tensor(next_obs, dtype=torch.float32, device=device)[None]
-    learned = 0.0
+    index = seed.buffer.position
+    obs_t, next_obs_t = seed.buffer.add(obs, action, env_reward, next_obs, terminated)
+    pair = obs_t[None], next_obs_t[None]
     if eager:  # the straightforward path: score each transition as it is collected
-        learned = seed.reward.pair_rewards(obs_t, next_obs_t).item()
+        seed.buffer.learned_rewards[index] = seed.reward.pair_rewards(*pair)[0]
     with watch("reward"):
-        seed.reward.observe(seed.buffer.position, obs_t, next_obs_t)
-    seed.buffer.add(obs, action, env_reward, next_obs, terminated, learned)
+        seed.reward.observe(index, *pair)
     seed.episode_return += float(info.get(TRUE_REWARD, env_reward))
     seed.obs = next_obs
     if terminated or truncated:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -14,6 +15,7 @@ from lwail.config import CriticConfig
 from lwail.encoders import Identity
 from lwail.methods import get_method, run_method, run_method_seeds
 from lwail.rewards import WassersteinReward
+from lwail.trainer import compile_mode
 
 CURVE_COLUMNS = {
     "step",
@@ -74,6 +76,26 @@ def test_lazy_relabelling_matches_relabelling_the_whole_buffer(tmp_path, first_r
     np.testing.assert_allclose(eager[columns], lazy[columns], rtol=1e-2, atol=1e-2)
 
 
+def test_compiled_update_follows_the_plain_run(tmp_path, first_run):
+    compiled, out = smoke_run(tmp_path, "compiled", compile="on")
+    assert json.loads((out / "config.json").read_text())["config"]["compile"] == "on"
+    columns = ["return", "normalized_score", "pseudo_reward"]
+    # as for the relabelling paths: fused kernels round differently, 1000 updates amplify it
+    np.testing.assert_allclose(compiled[columns], first_run[0][columns], rtol=1e-2, atol=1e-2)
+
+
+def test_compile_auto_compiles_long_gpu_runs_only():
+    method = get_method("lwail")
+    paper, smoke = method.config("paper"), method.config("smoke")
+    assert compile_mode(paper) is None  # on CPU the compiled update is no faster in the loop
+    assert compile_mode(dataclasses.replace(paper, compile="on")) == "default"
+    assert compile_mode(dataclasses.replace(paper, device="cuda")) == "reduce-overhead"
+    assert compile_mode(dataclasses.replace(smoke, device="cuda")) is None
+    assert compile_mode(dataclasses.replace(smoke, device="cuda", compile="on")) == (
+        "reduce-overhead"
+    )
+
+
 def make_reward(expert_shift: float = 1.0) -> tuple[WassersteinReward, ReplayBuffer]:
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -90,7 +112,7 @@ def make_reward(expert_shift: float = 1.0) -> tuple[WassersteinReward, ReplayBuf
     buffer = ReplayBuffer(3, 1, 200, "cpu")
     for _ in range(100):
         obs = rng.normal(0, 1, 3)
-        buffer.add(obs, np.zeros(1), 0.0, obs + 0.1, False, 0.0)
+        buffer.add(obs, np.zeros(1), 0.0, obs + 0.1, False)
     return reward, buffer
 
 
@@ -139,7 +161,8 @@ def test_scales_change_budgets_not_the_algorithm():
     assert set(SCALES["quick"]) <= {"total_steps", "icvf_steps", "pwdice.epochs"}
 
 
-def test_cached_embeddings_score_batches_like_encoding_them():
+@pytest.mark.parametrize("score_whole_batch", [False, True])
+def test_cached_embeddings_score_batches_like_encoding_them(score_whole_batch: bool):
     torch.manual_seed(0)
     from lwail.icvf import Phi
 
@@ -154,7 +177,12 @@ def test_cached_embeddings_score_batches_like_encoding_them():
         learning_starts=50,
         device="cpu",
     )
-    cached = WassersteinReward(**common, generator=torch.Generator(), cache_capacity=100)
+    cached = WassersteinReward(
+        **common,
+        generator=torch.Generator(),
+        cache_capacity=100,
+        score_whole_batch=score_whole_batch,
+    )
     plain = WassersteinReward(**common, generator=torch.Generator())
     plain.critic.load_state_dict(cached.critic.state_dict())
     buffer = ReplayBuffer(3, 1, 100, "cpu")

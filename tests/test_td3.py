@@ -1,11 +1,12 @@
-"""TD3: its target, its policy delay, the fused optimizer path, and stacked seeds."""
+"""TD3: its target, its policy delay, the fused and compiled paths, and stacked seeds."""
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from lwail.stacked import StackedTD3
-from lwail.td3 import TD3, Batch, TD3Config, td3_target
+from lwail.td3 import TD3, Batch, CompileMode, TD3Config, td3_target
 
 
 def batch(seed: int, n: int = 64) -> Batch:
@@ -19,7 +20,7 @@ def batch(seed: int, n: int = 64) -> Batch:
     )
 
 
-def agent(fused: bool) -> TD3:
+def agent(fused: bool, compile_mode: CompileMode | None = None) -> TD3:
     torch.manual_seed(0)
     config = TD3Config(hidden=(32, 32), batch_size=64)
     return TD3(
@@ -29,13 +30,15 @@ def agent(fused: bool) -> TD3:
         config=config,
         generator=torch.Generator().manual_seed(0),
         fused=fused,
+        compile_mode=compile_mode,
     )
 
 
 def test_target_does_not_bootstrap_past_terminals_and_clips_the_noisy_action():
     td3 = agent(fused=False)
     b = batch(0)
-    target = td3_target(td3.critic_target, td3.actor_target, b, 0.99, 1e6, 1e6)
+    noise = torch.randn(b.actions.shape)
+    target = td3_target(td3.critic_target, td3.actor_target, b, 0.99, 1e6, 1e6, noise)
     done = b.terminated == 1
     torch.testing.assert_close(target[done], b.rewards[done])
     # with huge noise the clipped action sits on the bound: Q'(s', +-2) for every dimension
@@ -55,28 +58,56 @@ def test_actor_and_targets_move_only_every_policy_delay_updates():
     )
 
 
+def assert_same_networks(a: TD3, b: TD3) -> None:
+    for net_a, net_b in (
+        (a.critic, b.critic),
+        (a.actor, b.actor),
+        (a.critic_target, b.critic_target),
+        (a.actor_target, b.actor_target),
+    ):
+        for p, q in zip(net_a.parameters(), net_b.parameters(), strict=True):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
+
+
 def test_fused_adam_matches_the_per_parameter_loop():
     fused, plain = agent(fused=True), agent(fused=False)
     for step in range(20):
         fused.update(batch(step))
         plain.update(batch(step))
-    for a, b in zip(fused.critic.parameters(), plain.critic.parameters(), strict=True):
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
-    for a, b in zip(fused.actor.parameters(), plain.actor.parameters(), strict=True):
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    assert_same_networks(fused, plain)
 
 
-def seeded_agent(seed: int) -> TD3:
+def test_compiled_update_matches_the_plain_one():
+    compiled, plain = agent(fused=True, compile_mode="default"), agent(fused=True)
+    for step in range(20):  # 10 actor steps
+        got, expected = compiled.update(batch(step)), plain.update(batch(step))
+        assert got.keys() == expected.keys()
+        for key, value in expected.items():
+            torch.testing.assert_close(got[key], value, rtol=1e-4, atol=1e-5)
+    assert_same_networks(compiled, plain)
+    # the networks did move: the comparison is not between two untouched inits
+    assert not torch.allclose(compiled.actor(batch(0).obs), agent(fused=True).actor(batch(0).obs))
+
+
+def seeded_agent(seed: int, compile_mode: CompileMode | None = None) -> TD3:
     torch.manual_seed(seed)
     config = TD3Config(hidden=(32, 32), batch_size=64)
     generator = torch.Generator().manual_seed(seed)
-    return TD3(obs_dim=5, act_dim=2, max_action=2.0, config=config, generator=generator)
+    return TD3(
+        obs_dim=5,
+        act_dim=2,
+        max_action=2.0,
+        config=config,
+        generator=generator,
+        compile_mode=compile_mode,
+    )
 
 
-def test_stacked_seeds_update_as_their_separate_agents_do():
+@pytest.mark.parametrize("compile_mode", [None, "default"])
+def test_stacked_seeds_update_as_their_separate_agents_do(compile_mode: CompileMode | None):
     seeds = (0, 1, 2)
     alone = [seeded_agent(s) for s in seeds]
-    to_stack = [seeded_agent(s) for s in seeds]
+    to_stack = [seeded_agent(s, compile_mode) for s in seeds]
     stacked = StackedTD3(to_stack, [a.generator for a in to_stack])
     for step in range(20):  # seed k gets its own batches; 20 updates = 10 actor steps
         batches = [batch(100 * k + step) for k in range(len(seeds))]
@@ -85,7 +116,7 @@ def test_stacked_seeds_update_as_their_separate_agents_do():
             expected = agent_k.update(batches[k])
             assert infos[k].keys() == expected.keys()
             for key, value in expected.items():
-                assert abs(infos[k][key] - value) <= 1e-4 * max(1.0, abs(value)), key
+                torch.testing.assert_close(infos[k][key], value, rtol=1e-4, atol=1e-4)
     obs = torch.randn(7, 5)
     for k, agent_k in enumerate(alone):
         torch.testing.assert_close(stacked.act(k, obs), agent_k.act(obs), rtol=1e-4, atol=1e-5)
