@@ -83,6 +83,9 @@ def lwail_loop(
             expert_dataset=expert_id,
             compile=compile,
             device=device,
+            # The critic's pretraining (2500 full-batch steps) ends before the timed window and
+            # its length changes no timed work; shortened, the bench ends sooner.
+            **{"critic.pretrain_steps": 100},
         )
         for seed in range(seeds)
     ]

@@ -65,21 +65,22 @@ def critic_loss(
     x_agent: Tensor,
     gp_coef: float,
     generator: torch.Generator | None = None,
-) -> tuple[Tensor, dict[str, float]]:
-    """mean(tanh f(expert)) - mean(tanh f(agent)) + GP: minimizing it lowers f on the expert."""
+) -> tuple[Tensor, dict[str, Tensor]]:
+    """mean(tanh f(expert)) - mean(tanh f(agent)) + GP: minimizing it lowers f on the expert.
+    Returns the loss and its parts as 0-d tensors, left on the device."""
     f_expert = critic(x_expert)
     f_agent = critic(x_agent)
     wasserstein = torch.tanh(f_expert).mean() - torch.tanh(f_agent).mean()
     penalty = gradient_penalty(critic, x_expert, x_agent, gp_coef, generator)
     loss = wasserstein + penalty
-    info = {
-        "critic/loss": loss.item(),
-        "critic/wasserstein": wasserstein.item(),
-        "critic/gradient_penalty": penalty.item(),
-        "critic/f_expert": f_expert.mean().item(),
-        "critic/f_agent": f_agent.mean().item(),
+    stats = {
+        "critic/loss": loss,
+        "critic/wasserstein": wasserstein,
+        "critic/gradient_penalty": penalty,
+        "critic/f_expert": f_expert.mean(),
+        "critic/f_agent": f_agent.mean(),
     }
-    return loss, info
+    return loss, {key: value.detach() for key, value in stats.items()}
 
 
 def pseudo_reward(critic: Critic, phi_s: Tensor, phi_next: Tensor) -> Tensor:

@@ -158,15 +158,17 @@ class WassersteinReward:
         x_agent = self.critic.pair_input(
             embed(self.encoder, agent_obs), embed(self.encoder, agent_next_obs)
         )
-        info: dict[str, float] = {}
+        stats: dict[str, Tensor] = {}
         for _ in range(steps):
-            loss, info = critic_loss(
+            loss, stats = critic_loss(
                 self.critic, x_expert, x_agent, self.config.gp_coef, self.generator
             )
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
         self.updates += 1
+        # the last step's stats, read once (each read waits for a GPU's queued steps)
+        info = {key: value.item() for key, value in stats.items()}
         return {**info, "critic/updates": float(self.updates)}
 
     def after_step(self, step: int, buffer: ReplayBuffer) -> dict[str, float]:
