@@ -261,46 +261,49 @@ def main() -> int:
     if gpu and not torch.cuda.is_available():
         print("bench: --device cuda asked, but torch sees no CUDA device", file=sys.stderr)
         return 2
+    log: list[str] = []
+
+    def say(text: str) -> None:
+        """Print a line now and keep it for the run's log file."""
+        print(text, flush=True)
+        log.append(text)
+
     peer_steps = args.peer_steps or (args.steps // 10 if gpu else args.steps)
     # what a paper run does on this device (compile="auto"), and the other way, for the record
     usual, other = ("on", "off") if gpu else ("off", "on")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ.setdefault("MINARI_DATASETS_PATH", str(Path(tmp) / "minari"))
         os.environ.setdefault("LWAIL_CACHE", str(Path(tmp) / "cache"))
-        print(
+        say(
             f"bench on {device}: {args.steps} measured steps ({peer_steps} for the peers), "
             f"{args.threads} thread(s)",
-            flush=True,
         )
         # the ceiling is measured before and after the loops and averaged, so that a change
         # of machine load during the run biases the ratios less
         before = bare_updates(peer_steps, device=device)["updates_per_s"]
-        print(f"bare TD3 update loop: {before:.1f} updates/s", flush=True)
+        say(f"bare TD3 update loop: {before:.1f} updates/s")
         sb3 = sb3_td3(peer_steps, device)
-        print(f"SB3 TD3:              {sb3['steps_per_s']:.1f} env steps/s", flush=True)
+        say(f"SB3 TD3:              {sb3['steps_per_s']:.1f} env steps/s")
         lwail = lwail_loop(args.steps, Path(tmp), compile=usual, device=device)
-        print(f"LWAIL loop:           {lwail['steps_per_s']:.1f} env steps/s", flush=True)
+        say(f"LWAIL loop:           {lwail['steps_per_s']:.1f} env steps/s")
         lwail_other = lwail_loop(peer_steps, Path(tmp), compile=other, device=device)
-        print(
+        say(
             f"LWAIL loop, compile={other}: {lwail_other['steps_per_s']:.1f} env steps/s",
-            flush=True,
         )
         batched = lwail_loop(
             args.steps // args.seeds, Path(tmp), seeds=args.seeds, compile=usual, device=device
         )
-        print(
+        say(
             f"LWAIL, {args.seeds} seeds in one process: {batched['steps_per_s']:.1f} env steps/s "
             "summed over the seeds",
-            flush=True,
         )
         after = bare_updates(peer_steps, device=device)["updates_per_s"]
-        print(f"bare TD3 update loop: {after:.1f} updates/s (again)", flush=True)
+        say(f"bare TD3 update loop: {after:.1f} updates/s (again)")
         bare = {"updates_per_s": (before + after) / 2, "before": before, "after": after}
         icvf = icvf_rates(args.icvf_steps, device)
-        print(
+        say(
             f"ICVF pretraining:     {icvf['icvf_steps_per_s']:.1f} steps/s "
             f"(same update, fixed batch: {icvf['icvf_bare_steps_per_s']:.1f})",
-            flush=True,
         )
     result = {
         "device": torch.cuda.get_device_name() if gpu else "cpu",
@@ -351,11 +354,12 @@ def main() -> int:
             f"LWAIL, {args.seeds} seeds: {result['batched_steps_per_s_summed']:.1f} env steps/s "
             "summed (target >= 4000 on an H100)",
         ]
-    print("\n".join(lines))
+    say("\n".join(lines))
     out = Path(args.out)
     name = f"throughput-{args.threads}thread" if not gpu else "throughput-cuda"
     write_json(out / f"{name}.json", result)
     write_text(out / f"{name}.txt", "\n".join(lines) + "\n")
+    write_text(out / f"{name}.log", "\n".join(log) + "\n")
     return 0
 
 

@@ -101,7 +101,7 @@ def expectile_loss(advantage: Tensor, diff: Tensor, expectile: float) -> Tensor:
 
 def icvf_loss(
     members: nn.ModuleList, targets: nn.ModuleList, batch: ICVFBatch, gamma: float, expectile: float
-) -> tuple[Tensor, dict[str, float]]:
+) -> tuple[Tensor, dict[str, Tensor]]:
     """Sum over members of the expectile loss on the TD error of V_i(s, s+, z) (SPEC.md step 1).
 
     r = 1[s == s+] - 1, m = 1 - 1[s == s+]; q_i = r + gamma m Vbar_i(s', s+, z);
@@ -137,9 +137,9 @@ def icvf_loss(
         )
         values.append(value)
     info = {
-        "icvf/loss": loss.item(),
-        "icvf/value": torch.stack(values).mean().item(),
-        "icvf/advantage": advantage.mean().item(),
+        "icvf/loss": loss.detach(),
+        "icvf/value": torch.stack(values).detach().mean(),
+        "icvf/advantage": advantage.mean(),
     }
     return loss, info
 
@@ -216,13 +216,15 @@ class ICVF(nn.Module):
         )
         self.targets.load_state_dict(self.members.state_dict())
         self.targets.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.members.parameters(), lr=config.lr)
+        self.optimizer = torch.optim.Adam(self.members.parameters(), lr=config.lr, fused=True)
 
     @property
     def phi(self) -> Phi:
         return self.members[0].phi
 
-    def update(self, batch: ICVFBatch) -> dict[str, float]:
+    def update(self, batch: ICVFBatch) -> dict[str, Tensor]:
+        """One gradient step and target update; the step's stats as 0-d tensors, left on the
+        device (a read per step would wait for a GPU's queued kernels)."""
         loss, info = icvf_loss(
             self.members, self.targets, batch, self.config.gamma, self.config.expectile
         )
@@ -271,8 +273,8 @@ def train_icvf(
     for step in bar:
         info = model.update(sampler.sample(config.batch_size))
         if step % 1000 == 0 or step == steps:
-            log.append({"step": step, **info})
-            bar.set_postfix(loss=f"{info['icvf/loss']:.4f}")
+            log.append({"step": step, **{key: value.item() for key, value in info.items()}})
+            bar.set_postfix(loss=f"{log[-1]['icvf/loss']:.4f}")
     return model, log
 
 

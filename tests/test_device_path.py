@@ -20,7 +20,7 @@ import torch
 
 from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
-from lwail.icvf import Phi
+from lwail.icvf import ICVF, GoalSampler, ICVFConfig, Phi
 from lwail.rewards import WassersteinReward
 from lwail.runs import Run, TrainStats
 from lwail.stacked import StackedTD3
@@ -133,3 +133,17 @@ def test_store_sample_score_update_and_log_make_no_host_read(monkeypatch, tmp_pa
             stats.add({**info, "train/reward": batch.rewards.mean()})
             stacked.update([buffer.sample(32, generator), buffer.sample(32, generator)])
     assert len(stats.means["td3/critic_loss"]) == 4 and len(stats.means["td3/actor_loss"]) == 2
+
+
+def test_icvf_steps_make_no_host_read(monkeypatch):
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(200, 4)).astype(np.float32)
+    ends = np.zeros(200, dtype=bool)
+    ends[99::100] = True
+    config = ICVFConfig(batch_size=16)
+    sampler = GoalSampler(obs, obs + 0.1, ends, config, rng)
+    model = ICVF(4, config)
+    with no_host_reads(monkeypatch):
+        for _ in range(3):
+            info = model.update(sampler.sample(config.batch_size))
+    assert set(info) == {"icvf/loss", "icvf/value", "icvf/advantage"}
