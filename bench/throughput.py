@@ -43,7 +43,6 @@ from lwail.io import write_json, write_text  # noqa: E402
 from lwail.methods import get_method  # noqa: E402
 from lwail.nets import mlp  # noqa: E402
 from lwail.profiling import Stopwatch  # noqa: E402
-from lwail.rewards import WassersteinReward  # noqa: E402
 from lwail.runs import Run, git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
 from lwail.trainer import train_off_policy, train_off_policy_seeds  # noqa: E402
@@ -60,9 +59,7 @@ def lwail_loop(
     env steps per second summed over the seeds. `compile`: the config's field ('off' is what a
     paper run on CPU does, 'on' what one on a GPU does). On a GPU the section times are those
     of the launches, not of the kernels."""
-    from lwail.data.demos import expert_demonstrations
     from lwail.data.random import random_dataset
-    from lwail.encoders import encoder_for
 
     task = get_task("hopper")
     # Speed does not depend on the encoder's training or the expert's quality: a fresh phi of
@@ -81,6 +78,7 @@ def lwail_loop(
             eval_episodes=1,
             encoder=str(encoder_path),
             expert_dataset=expert_id,
+            num_trajectories=None,
             compile=compile,
             device=device,
             # The critic's pretraining (2500 full-batch steps) ends before the timed window and
@@ -89,22 +87,10 @@ def lwail_loop(
         )
         for seed in range(seeds)
     ]
-    demos = expert_demonstrations(task, expert_id)
-    rewards = [
-        WassersteinReward(
-            encoder=encoder_for(config, task),
-            config=config.critic,
-            expert_obs=demos.observations,
-            expert_next_obs=demos.next_observations,
-            learning_starts=config.learning_starts,
-            device=device,
-            generator=torch.Generator().manual_seed(config.seed + 1),
-            cache_capacity=config.total_steps,
-        )
-        for config in configs
-    ]
-    watch = Stopwatch(enabled=True, start_at=WARMUP + 1)
     runs = [Run(workdir / f"run{seeds}-{c.seed}", "lwail", {}, force=True) for c in configs]
+    assert method.reward is not None
+    rewards = [method.reward(config, run) for config, run in zip(configs, runs, strict=True)]
+    watch = Stopwatch(enabled=True, start_at=WARMUP + 1)
     if seeds == 1:
         train_off_policy(configs[0], rewards[0], runs[0], progress=False, watch=watch)
     else:

@@ -20,7 +20,15 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from lwail.td3 import TD3, Actor, Batch, CompiledSteps, TD3Config
+from lwail.td3 import (
+    TD3,
+    Actor,
+    Batch,
+    CompiledSteps,
+    TD3Config,
+    bootstrapped,
+    smoothed_action,
+)
 
 
 class StackedMLP(nn.Module):
@@ -117,15 +125,20 @@ class StackedTD3(CompiledSteps):
         """(K,) critic losses (TD3's target, as `td3_target` computes it) and (K,) Q1 means,
         on (K, B, ...) batches and (K, B, act) standard normal noise."""
         c = self.config
-        bound = self.max_action
         with torch.no_grad():
-            noise = (noise * (c.policy_noise * bound)).clamp(
-                -c.noise_clip * bound, c.noise_clip * bound
+            next_action = smoothed_action(
+                self._policy(self.actor_target, next_obs),
+                noise,
+                c.policy_noise,
+                c.noise_clip,
+                self.max_action,
             )
-            next_action = (self._policy(self.actor_target, next_obs) + noise).clamp(-bound, bound)
             x_next = torch.cat([next_obs, next_action], -1)
-            next_q = torch.min(self.q1_target(x_next), self.q2_target(x_next)).squeeze(-1)
-            target = rewards + c.gamma * (1.0 - terminated) * next_q
+            next_q1, next_q2 = (
+                self.q1_target(x_next).squeeze(-1),
+                self.q2_target(x_next).squeeze(-1),
+            )
+            target = bootstrapped(rewards, terminated, c.gamma, next_q1, next_q2)
         x = torch.cat([obs, actions], -1)
         q1, q2 = self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
         losses = ((q1 - target) ** 2).mean(1) + ((q2 - target) ** 2).mean(1)

@@ -98,11 +98,27 @@ def td3_target(
     clipped to the bound.
     """
     with torch.no_grad():
-        bound = actor_target.max_action
-        noise = (noise * (policy_noise * bound)).clamp(-noise_clip * bound, noise_clip * bound)
-        next_action = (actor_target(batch.next_obs) + noise).clamp(-bound, bound)
+        next_action = smoothed_action(
+            actor_target(batch.next_obs), noise, policy_noise, noise_clip, actor_target.max_action
+        )
         q1, q2 = critic_target(batch.next_obs, next_action)
-        return batch.rewards + gamma * (1.0 - batch.terminated) * torch.min(q1, q2)
+        return bootstrapped(batch.rewards, batch.terminated, gamma, q1, q2)
+
+
+def smoothed_action(
+    policy_action: Tensor, noise: Tensor, policy_noise: float, noise_clip: float, bound: float
+) -> Tensor:
+    """Target policy smoothing: pi'(s') + clip(policy_noise * noise), clipped to the bound;
+    `noise` standard normal, its scale and clip in units of the bound."""
+    noise = (noise * (policy_noise * bound)).clamp(-noise_clip * bound, noise_clip * bound)
+    return (policy_action + noise).clamp(-bound, bound)
+
+
+def bootstrapped(
+    rewards: Tensor, terminated: Tensor, gamma: float, q1: Tensor, q2: Tensor
+) -> Tensor:
+    """r + gamma (1 - terminated) min(Q'_1, Q'_2): clipped double-Q learning's target."""
+    return rewards + gamma * (1.0 - terminated) * torch.min(q1, q2)
 
 
 def adam(params: Iterator[nn.Parameter], lr: float, fused: bool) -> torch.optim.Adam:
