@@ -14,6 +14,7 @@ export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=disable
 out=${OUT:-bench/results}
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$out/gpu.txt"
 python3 -c "import torch, gymnasium, mujoco, minari; print(torch.__version__, gymnasium.__version__)"
-# about 8 minutes in all (an estimate: not run yet); the bench writes throughput-cuda.log itself
+# about 8 minutes in all (an estimate: not run yet), within one device call: so without the
+# TF32 pair (two more warm-ups). The bench writes throughput-cuda.log itself.
 python3 bench/throughput.py --device cuda --steps 50000 --peer-steps 2500 --seeds 5 \
-    --icvf-steps 2000 --out "$out" 2>&1 | tee "$out/throughput-cuda-console.log"
+    --icvf-steps 2000 --skip-reduced --out "$out" 2>&1 | tee "$out/throughput-cuda-console.log"

@@ -9,6 +9,8 @@
 - `lwail --seeds`: the same loop training `--seeds` seeds in one process (stacked TD3
   updates), per seed beside the separate loop above.
 - `lwail`, compiled the other way: `compile=on` on CPU (opt-in there), `off` on a GPU.
+- `lwail` and `sb3-td3` at reduced float32 matmul precision (opt-in `matmul_precision`):
+  'medium' on CPU (bfloat16 products), 'high' on a GPU (TF32).
 - `icvf`: ICVF pretraining (`train_icvf`: goal sampling from a random Hopper dataset, then the
   update), beside `icvf-bare`, the same update on one pre-sampled batch: its ceiling.
 
@@ -45,14 +47,19 @@ from lwail.nets import mlp  # noqa: E402
 from lwail.profiling import Stopwatch  # noqa: E402
 from lwail.runs import Run, git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
-from lwail.trainer import train_off_policy, train_off_policy_seeds  # noqa: E402
+from lwail.trainer import matmul_precision, train_off_policy, train_off_policy_seeds  # noqa: E402
 
 WARMUP = 10_000
 """The paper's uniform-random phase; the critic has pretrained (step 4000) before it ends."""
 
 
 def lwail_loop(
-    steps: int, workdir: Path, seeds: int = 1, compile: str = "off", device: str = "cpu"
+    steps: int,
+    workdir: Path,
+    seeds: int = 1,
+    compile: str = "off",
+    device: str = "cpu",
+    matmul_precision: str = "highest",
 ) -> dict[str, Any]:
     """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times;
     with `seeds` > 1, that many seeds in one process (`train_off_policy_seeds`), whose rate is
@@ -81,6 +88,7 @@ def lwail_loop(
             num_trajectories=None,
             compile=compile,
             device=device,
+            matmul_precision=matmul_precision,
             # The critic's pretraining (2500 full-batch steps) ends before the timed window and
             # its length changes no timed work; shortened, the bench ends sooner.
             **{"critic.pretrain_steps": 100},
@@ -101,8 +109,9 @@ def lwail_loop(
     return {"steps_per_s": rate, "ms_per_step": {k: round(v, 3) for k, v in sections.items()}}
 
 
-def sb3_td3(steps: int, device: str = "cpu") -> dict[str, float]:
-    """SB3 TD3, same nets/batch/update ratio, timed over the last `steps` env steps."""
+def sb3_td3(steps: int, device: str = "cpu", precision: str = "highest") -> dict[str, float]:
+    """SB3 TD3, same nets/batch/update ratio, timed over the last `steps` env steps, at float32
+    matmul `precision`."""
     import gymnasium as gym
     from stable_baselines3 import TD3
     from stable_baselines3.common.callbacks import BaseCallback
@@ -135,7 +144,8 @@ def sb3_td3(steps: int, device: str = "cpu") -> dict[str, float]:
         seed=0,
     )
     clock = Clock()
-    model.learn(total_timesteps=WARMUP + steps, callback=clock)
+    with matmul_precision(precision):
+        model.learn(total_timesteps=WARMUP + steps, callback=clock)
     return {"steps_per_s": steps / (time.perf_counter() - clock.start)}
 
 
@@ -193,6 +203,15 @@ def bare_updates(
     return {"updates_per_s": updates / (time.perf_counter() - start)}
 
 
+def reduced_precision_rates(
+    steps: int, workdir: Path, compile: str, device: str, precision: str
+) -> dict[str, float]:
+    """Env steps per second of LWAIL's loop and of SB3's TD3 at a reduced float32 matmul
+    precision: the opt-in `matmul_precision`, with the peer given the same."""
+    loop = lwail_loop(steps, workdir, compile=compile, device=device, matmul_precision=precision)
+    return {"lwail": loop["steps_per_s"], "sb3": sb3_td3(steps, device, precision)["steps_per_s"]}
+
+
 def synchronize(device: str) -> None:
     """Wait for the GPU's queued kernels, so that a clock reading counts them."""
     if device == "cuda":
@@ -240,6 +259,11 @@ def main() -> int:
     )
     parser.add_argument("--icvf-steps", type=int, default=500, help="measured ICVF steps")
     parser.add_argument("--seeds", type=int, default=5, help="seeds of the batched-seeds loop")
+    parser.add_argument(
+        "--skip-reduced",
+        action="store_true",
+        help="skip LWAIL and SB3 at reduced matmul precision (saves two warm-ups)",
+    )
     parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -257,6 +281,8 @@ def main() -> int:
     peer_steps = args.peer_steps or (args.steps // 10 if gpu else args.steps)
     # what a paper run does on this device (compile="auto"), and the other way, for the record
     usual, other = ("on", "off") if gpu else ("off", "on")
+    # the reduced float32 matmul precision this device has: TF32 on a GPU, bfloat16 on CPU
+    reduced = "high" if gpu else "medium"
     with tempfile.TemporaryDirectory() as tmp:
         os.environ.setdefault("MINARI_DATASETS_PATH", str(Path(tmp) / "minari"))
         os.environ.setdefault("LWAIL_CACHE", str(Path(tmp) / "cache"))
@@ -276,6 +302,11 @@ def main() -> int:
         say(
             f"LWAIL loop, compile={other}: {lwail_other['steps_per_s']:.1f} env steps/s",
         )
+        at_reduced: dict[str, float] = {}
+        if not args.skip_reduced:
+            at_reduced = reduced_precision_rates(peer_steps, Path(tmp), usual, device, reduced)
+            say(f"LWAIL loop, matmul_precision={reduced}: {at_reduced['lwail']:.1f} env steps/s")
+            say(f"SB3 TD3, matmul_precision={reduced}: {at_reduced['sb3']:.1f} env steps/s")
         batched = lwail_loop(
             args.steps // args.seeds, Path(tmp), seeds=args.seeds, compile=usual, device=device
         )
@@ -332,6 +363,21 @@ def main() -> int:
         f"ICVF / its bare update: {result['icvf_over_bare']:.2f} "
         f"({result['icvf_steps_per_s']:.1f} vs {result['icvf_bare_steps_per_s']:.1f} steps/s)",
     ]
+    if at_reduced:
+        result.update(
+            reduced_matmul_precision=reduced,
+            lwail_reduced_steps_per_s=round(at_reduced["lwail"], 1),
+            sb3_td3_reduced_steps_per_s=round(at_reduced["sb3"], 1),
+            lwail_reduced_over_lwail=round(at_reduced["lwail"] / lwail["steps_per_s"], 3),
+            lwail_reduced_over_sb3=round(at_reduced["lwail"] / sb3["steps_per_s"], 3),
+            lwail_reduced_over_sb3_reduced=round(at_reduced["lwail"] / at_reduced["sb3"], 3),
+        )
+        lines.append(
+            f"At matmul_precision={reduced}: LWAIL / LWAIL at highest "
+            f"{result['lwail_reduced_over_lwail']:.2f}, / SB3 TD3 "
+            f"{result['lwail_reduced_over_sb3']:.2f}x, / SB3 TD3 at {reduced} "
+            f"{result['lwail_reduced_over_sb3_reduced']:.2f}x"
+        )
     if gpu:
         lines += [
             f"LWAIL, one run on {result['device']}: {result['lwail_steps_per_s']:.1f} env steps/s "

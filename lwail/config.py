@@ -79,6 +79,11 @@ class OffPolicyConfig(RunConfig):
     compile: Literal["auto", "on", "off"] = "auto"
     """torch.compile of the TD3 update (`lwail.trainer.compile_mode`): 'auto' compiles GPU runs
     of at least COMPILE_MIN_UPDATES updates, where its start-up is repaid."""
+    matmul_precision: Literal["highest", "high", "medium"] = "highest"
+    """float32 matmuls of the loop (torch.set_float32_matmul_precision): 'highest' is full
+    float32, the paper's; 'high' uses TF32 on GPUs that have it; 'medium' also rounds the
+    products to bfloat16 (float32 sums) on CPUs with AMX or AVX512-BF16, about 3x faster
+    256-wide matmuls. Opt-in: results then differ beyond float tolerance (`make bench`)."""
     relabel: Literal["lazy", "eager"] = "lazy"
     """How learned rewards follow the reward model: 'lazy' scores each sampled batch with the
     current model; 'eager' relabels the whole buffer after every update. Same numbers."""
@@ -196,6 +201,7 @@ def validate(config: RunConfig) -> None:
     choose("device", config.device.split(":")[0], ("cpu", "cuda"))
     if isinstance(config, OffPolicyConfig):
         choose("compile", config.compile, ("auto", "on", "off"))
+        choose("matmul_precision", config.matmul_precision, ("highest", "high", "medium"))
     if isinstance(config, OffPolicyConfig) and config.start_steps < 0:
         raise UserError(f"start_steps must be >= 0, got {config.start_steps}")
     critic = getattr(config, "critic", None)

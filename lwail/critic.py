@@ -59,6 +59,31 @@ def gradient_penalty(
     return coef * ((grad.norm(2, dim=-1) - 1.0) ** 2).mean()
 
 
+def gradient_penalty_after_first_layer(
+    weight: Tensor,
+    rest: nn.Module,
+    h_expert: Tensor,
+    h_agent: Tensor,
+    coef: float,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """`gradient_penalty` of f(x) = rest(W x + b), from the first layer's outputs h = W x + b.
+
+    The layer is affine, so x_hat's outputs are u h_E + (1 - u) h_A, and
+    ||grad_x f|| = ||W^T g|| = sqrt(g^T (W W^T) g), g = grad_h rest. Nothing as wide as the
+    input (2 x 256 for ICVF's phi) is formed, only the layer's width (64): the critic's step
+    is several times faster, and the penalty and its gradients are the plain one's to float
+    rounding (tests). Draws u as `gradient_penalty` does.
+    """
+    u = torch.rand(h_expert.shape[0], 1, generator=generator, device=h_expert.device)
+    h_hat = u * h_expert + (1.0 - u) * h_agent
+    (grad_h,) = torch.autograd.grad(rest(h_hat).sum(), h_hat, create_graph=True)
+    squared_norm = (grad_h * (grad_h @ (weight @ weight.T))).sum(-1)
+    # a zero gradient (every unit off) gets the zero derivative that `norm` gives it
+    norm = squared_norm.clamp_min(1e-30).sqrt()
+    return coef * ((norm - 1.0) ** 2).mean()
+
+
 def critic_loss(
     critic: Critic,
     x_expert: Tensor,
@@ -67,11 +92,15 @@ def critic_loss(
     generator: torch.Generator | None = None,
 ) -> tuple[Tensor, dict[str, Tensor]]:
     """mean(tanh f(expert)) - mean(tanh f(agent)) + GP: minimizing it lowers f on the expert.
+    The penalty is taken after the first layer (`gradient_penalty_after_first_layer`).
     Returns the loss and its parts as 0-d tensors, left on the device."""
-    f_expert = critic(x_expert)
-    f_agent = critic(x_agent)
+    first, rest = critic.net[0], critic.net[1:]
+    h_expert, h_agent = first(x_expert), first(x_agent)
+    f_expert, f_agent = rest(h_expert).squeeze(-1), rest(h_agent).squeeze(-1)
     wasserstein = torch.tanh(f_expert).mean() - torch.tanh(f_agent).mean()
-    penalty = gradient_penalty(critic, x_expert, x_agent, gp_coef, generator)
+    penalty = gradient_penalty_after_first_layer(
+        first.weight, rest, h_expert, h_agent, gp_coef, generator
+    )
     loss = wasserstein + penalty
     stats = {
         "critic/loss": loss,

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -59,7 +60,8 @@ def train_off_policy(
         None if on_evaluation is None else lambda k, step, stats: on_evaluation(step, stats, agent)
     )
     single = SingleAgent(agent)
-    train_seeds([config], [reward], [run], single, progress, watch, env_wrapper, hook)
+    with matmul_precision(config.matmul_precision):
+        train_seeds([config], [reward], [run], single, progress, watch, env_wrapper, hook)
     return agent
 
 
@@ -79,7 +81,8 @@ def train_off_policy_seeds(
         raise ValueError("batched seeds must share every config field but the seed")
     agents = [make_agent(c) for c in configs]
     stacked = StackedTD3(agents, [agent.generator for agent in agents])  # type: ignore[misc]
-    train_seeds(configs, rewards, runs, stacked, progress, watch)
+    with matmul_precision(configs[0].matmul_precision):
+        train_seeds(configs, rewards, runs, stacked, progress, watch)
     return stacked
 
 
@@ -142,6 +145,18 @@ def compile_mode(config: OffPolicyConfig) -> CompileMode | None:
     if not on:
         return None
     return "reduce-overhead" if gpu else "default"
+
+
+@contextmanager
+def matmul_precision(precision: str) -> Iterator[None]:
+    """torch's float32 matmul precision set for the block, and restored after it: the setting
+    is process-wide, and one process may run several configs (tests, `lwail demo`)."""
+    before = torch.get_float32_matmul_precision()
+    torch.set_float32_matmul_precision(precision)
+    try:
+        yield
+    finally:
+        torch.set_float32_matmul_precision(before)
 
 
 @dataclass

@@ -32,6 +32,10 @@ def test_envs_lists_every_task(capsys):
         (["train", "lwail", "--set", "critic.input_form=sum"], "not one of concat, difference"),
         (["train", "lwail", "--set", "eval_episodes=0"], "eval_episodes must be a positive"),
         (["train", "lwail", "--set", "compile=fast"], "'fast' is not one of auto, on, off"),
+        (
+            ["train", "lwail", "--set", "matmul_precision=low"],
+            "'low' is not one of highest, high, medium",
+        ),
         (["train", "td3", "--encoder", "none"], "takes no --encoder"),
         (["train", "lwail", "--encoder", "/no/such.pt"], "does not exist"),
         (["train", "lwail", "--expert-dataset", "lwail/hopper/nope-v0"], "unknown dataset"),

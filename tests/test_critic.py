@@ -1,5 +1,6 @@
 """The Wasserstein critic: gradient penalty, loss direction, pseudo-reward."""
 
+import pytest
 import torch
 from torch import nn
 
@@ -29,6 +30,27 @@ def test_gradient_penalty_is_differentiable_in_the_critic_parameters():
     penalty = gradient_penalty(critic, torch.randn(16, 4), torch.randn(16, 4), coef=10.0)
     penalty.backward()
     assert critic[0].weight.grad is not None and critic[0].weight.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("input_form", ["concat", "difference"])
+def test_critic_loss_equals_the_plain_penalty_on_the_inputs(input_form):
+    torch.manual_seed(0)
+    critic = Critic(embed_dim=8, input_form=input_form)
+    x_expert = critic.pair_input(torch.randn(128, 8) + 1.0, torch.randn(128, 8))
+    x_agent = critic.pair_input(torch.randn(128, 8), torch.randn(128, 8) - 1.0)
+
+    loss, stats = critic_loss(critic, x_expert, x_agent, 10.0, torch.Generator().manual_seed(3))
+    fast = torch.autograd.grad(loss, list(critic.parameters()))
+    # the straightforward loss: the penalty's gradient taken on the interpolated inputs
+    wasserstein = torch.tanh(critic(x_expert)).mean() - torch.tanh(critic(x_agent)).mean()
+    penalty = gradient_penalty(critic, x_expert, x_agent, 10.0, torch.Generator().manual_seed(3))
+    plain = torch.autograd.grad(wasserstein + penalty, list(critic.parameters()))
+
+    assert penalty > 1.0  # far from unit norm, so the penalty's gradients are large
+    torch.testing.assert_close(stats["critic/gradient_penalty"], penalty.detach())
+    torch.testing.assert_close(loss, wasserstein + penalty)
+    for fast_grad, plain_grad in zip(fast, plain, strict=True):
+        torch.testing.assert_close(fast_grad, plain_grad, rtol=1e-4, atol=1e-6)
 
 
 def test_pseudo_reward_is_in_unit_interval_and_falls_as_f_rises():

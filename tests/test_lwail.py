@@ -15,6 +15,7 @@ from lwail.config import CriticConfig
 from lwail.encoders import Identity
 from lwail.methods import get_method, run_method, run_method_seeds
 from lwail.rewards import WassersteinReward
+from lwail.td3 import TD3
 from lwail.trainer import compile_mode
 
 CURVE_COLUMNS = {
@@ -82,6 +83,22 @@ def test_compiled_update_follows_the_plain_run(tmp_path, first_run):
     columns = ["return", "normalized_score", "pseudo_reward"]
     # as for the relabelling paths: fused kernels round differently, 1000 updates amplify it
     np.testing.assert_allclose(compiled[columns], first_run[0][columns], rtol=1e-2, atol=1e-2)
+
+
+def test_matmul_precision_holds_for_the_run_only(tmp_path, monkeypatch, hopper_expert):
+    precisions = []
+    plain_update = TD3.update
+
+    def update(self, batch):
+        precisions.append(torch.get_float32_matmul_precision())
+        return plain_update(self, batch)
+
+    monkeypatch.setattr(TD3, "update", update)
+    curve, out = smoke_run(tmp_path, "medium", matmul_precision="medium")
+    assert set(precisions) == {"medium"} and len(precisions) == 1001
+    assert torch.get_float32_matmul_precision() == "highest"  # restored after the run
+    assert json.loads((out / "config.json").read_text())["config"]["matmul_precision"] == "medium"
+    assert np.isfinite(curve["return"]).all()
 
 
 def test_compile_auto_compiles_long_gpu_runs_only():
