@@ -52,7 +52,7 @@ class StackedMLP(nn.Module):
         for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
             x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
             if i < last:
-                x = torch.relu(x)
+                x = torch.relu_(x)  # in place, as TD3's own (`INPLACE_RELU`)
         return x
 
     def member(self, k: int, x: Tensor) -> Tensor:

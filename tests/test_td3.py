@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from torch import nn
 
 from lwail.stacked import StackedTD3
 from lwail.td3 import TD3, Batch, CompileMode, TD3Config, td3_target
@@ -75,6 +76,24 @@ def test_fused_adam_matches_the_per_parameter_loop():
         fused.update(batch(step))
         plain.update(batch(step))
     assert_same_networks(fused, plain)
+
+
+def test_in_place_relu_gives_the_out_of_place_numbers_exactly():
+    in_place, plain = agent(fused=True), agent(fused=True)
+    for net in (plain.actor, plain.critic, plain.actor_target, plain.critic_target):
+        for layers in net.modules():
+            if isinstance(layers, nn.Sequential):
+                for i, layer in enumerate(layers):
+                    if isinstance(layer, nn.ReLU):
+                        assert layer.inplace  # what TD3 builds
+                        layers[i] = nn.ReLU()
+    for step in range(20):
+        got, expected = in_place.update(batch(step)), plain.update(batch(step))
+        assert all(torch.equal(got[key], value) for key, value in expected.items())
+    for p, q in zip(in_place.critic.parameters(), plain.critic.parameters(), strict=True):
+        assert torch.equal(p, q)
+    for p, q in zip(in_place.actor.parameters(), plain.actor.parameters(), strict=True):
+        assert torch.equal(p, q)
 
 
 def test_compiled_update_matches_the_plain_one():
