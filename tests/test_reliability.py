@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 
 import pytest
 
@@ -45,3 +47,15 @@ def test_a_failed_write_leaves_the_previous_file_whole(tmp_path):
         raise RuntimeError("killed mid-write")
     assert json.loads(path.read_text()) == {"runs": 1}
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_an_atomic_write_gets_the_mode_the_umask_gives_new_files(tmp_path, umask):
+    before = os.umask(umask)
+    try:
+        write_json(tmp_path / "summary.json", {"runs": 1})
+        (tmp_path / "plain.txt").write_text("x")
+    finally:
+        os.umask(before)
+    mode = stat.S_IMODE((tmp_path / "summary.json").stat().st_mode)
+    assert mode == stat.S_IMODE((tmp_path / "plain.txt").stat().st_mode) == 0o666 & ~umask

@@ -1,0 +1,127 @@
+"""Two kernels behind the loop's numbers, each beside its plain version in one run.
+
+- `critic step`: one full-batch step of LWAIL's critic (ICVF phi's 256-wide embeddings, 4000
+  expert and 4000 agent pairs, the paper's [64, 64] critic) with the gradient penalty taken
+  after the first layer (`lwail.critic.critic_loss`) beside the plain penalty on the inputs
+  (`lwail.critic.gradient_penalty`).
+- `matmul`: a (256, 256) x (256, 256) float32 matmul with bias, as TD3's hidden layer on a
+  batch, at `matmul_precision` 'highest' and 'medium'.
+
+The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
+a change of machine load during the run biases them less.
+
+Usage: python bench/kernels.py [--threads 1] [--rounds 8] [--out bench/results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from lwail.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
+from lwail.io import write_json, write_text  # noqa: E402
+from lwail.runs import git_commit  # noqa: E402
+from lwail.trainer import matmul_precision  # noqa: E402
+
+
+def alternate(
+    plain: Callable[[], None], fast: Callable[[], None], rounds: int, per_block: int
+) -> dict[str, float]:
+    """Milliseconds per call of each side (medians over the blocks) and the median ratio."""
+    for side in (plain, fast):
+        for _ in range(3):
+            side()
+    times: dict[str, list[float]] = {"plain": [], "fast": []}
+    for _ in range(rounds):
+        for name, side in (("plain", plain), ("fast", fast)):
+            start = time.perf_counter()
+            for _ in range(per_block):
+                side()
+            times[name].append((time.perf_counter() - start) / per_block * 1e3)
+    ratios = [p / f for p, f in zip(times["plain"], times["fast"], strict=True)]
+    return {
+        "plain_ms": round(statistics.median(times["plain"]), 3),
+        "fast_ms": round(statistics.median(times["fast"]), 3),
+        "speedup": round(statistics.median(ratios), 2),
+    }
+
+
+def critic_steps(rounds: int) -> dict[str, float]:
+    torch.manual_seed(0)
+    critic = Critic(embed_dim=256)
+    optimizer = torch.optim.Adam(critic.parameters(), lr=1e-3)
+    x_expert, x_agent = torch.randn(4000, 512), torch.randn(4000, 512)
+    generator = torch.Generator().manual_seed(0)
+
+    def step(loss: torch.Tensor) -> None:
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    def plain() -> None:
+        wasserstein = torch.tanh(critic(x_expert)).mean() - torch.tanh(critic(x_agent)).mean()
+        step(wasserstein + gradient_penalty(critic, x_expert, x_agent, 10.0, generator))
+
+    def fast() -> None:
+        step(critic_loss(critic, x_expert, x_agent, 10.0, generator)[0])
+
+    return alternate(plain, fast, rounds, per_block=5)
+
+
+def matmuls(rounds: int) -> dict[str, float]:
+    x, weight, bias = torch.randn(256, 256), torch.randn(256, 256), torch.randn(256)
+
+    def at(precision: str) -> Callable[[], None]:
+        def run() -> None:
+            with matmul_precision(precision):
+                for _ in range(50):
+                    torch.addmm(bias, x, weight)
+
+        return run
+
+    result = alternate(at("highest"), at("medium"), rounds, per_block=10)
+    return {key: value / 50 if key.endswith("_ms") else value for key, value in result.items()}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    critic = critic_steps(args.rounds)
+    matmul = matmuls(args.rounds)
+    lines = [
+        f"critic step (4000 + 4000 pairs): plain penalty {critic['plain_ms']:.1f} ms, after the "
+        f"first layer {critic['fast_ms']:.1f} ms: {critic['speedup']:.2f}x",
+        f"256x256x256 matmul: highest {matmul['plain_ms'] * 1e3:.0f} us, medium "
+        f"{matmul['fast_ms'] * 1e3:.0f} us: {matmul['speedup']:.2f}x",
+    ]
+    print("\n".join(lines))
+    result = {
+        "threads": args.threads,
+        "rounds": args.rounds,
+        "critic_step": critic,
+        "matmul_256": matmul,
+        "commit": git_commit(),
+        "torch": torch.__version__,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    out = Path(args.out)
+    write_json(out / f"kernels-{args.threads}thread.json", result)
+    write_text(out / f"kernels-{args.threads}thread.txt", "\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
