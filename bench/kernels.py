@@ -1,4 +1,4 @@
-"""Two kernels behind the loop's numbers, each beside its plain version in one run.
+"""Three pieces behind the loop's numbers, each beside its plain version in one run.
 
 - `critic step`: one full-batch step of LWAIL's critic (ICVF phi's 256-wide embeddings, 4000
   expert and 4000 agent pairs, the paper's [64, 64] critic) with the gradient penalty taken
@@ -6,6 +6,8 @@
   (`lwail.critic.gradient_penalty`).
 - `matmul`: a (256, 256) x (256, 256) float32 matmul with bias, as TD3's hidden layer on a
   batch, at `matmul_precision` 'highest' and 'medium'.
+- `td3 update`: TD3's update on Hopper-sized random batches with its ReLUs in place
+  (`lwail.td3.INPLACE_RELU`) beside the same networks with out-of-place ReLUs.
 
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
 a change of machine load during the run biases them less.
@@ -23,6 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+from torch import nn
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -30,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 from lwail.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
 from lwail.runs import git_commit  # noqa: E402
+from lwail.td3 import TD3, Batch, TD3Config  # noqa: E402
 from lwail.trainer import matmul_precision  # noqa: E402
 
 
@@ -92,6 +96,42 @@ def matmuls(rounds: int) -> dict[str, float]:
     return {key: value / 50 if key.endswith("_ms") else value for key, value in result.items()}
 
 
+def td3_updates(rounds: int) -> dict[str, float]:
+    def agent() -> TD3:
+        torch.manual_seed(0)
+        generator = torch.Generator().manual_seed(0)
+        return TD3(obs_dim=11, act_dim=3, max_action=1.0, config=TD3Config(), generator=generator)
+
+    in_place, plain = agent(), agent()
+    for net in (plain.actor, plain.critic, plain.actor_target, plain.critic_target):
+        for layers in net.modules():
+            if isinstance(layers, nn.Sequential):
+                for i, layer in enumerate(layers):
+                    if isinstance(layer, nn.ReLU):
+                        layers[i] = nn.ReLU()
+    g = torch.Generator().manual_seed(1)
+    batches = [
+        Batch(
+            torch.randn(256, 11, generator=g),
+            torch.rand(256, 3, generator=g) * 2 - 1,
+            torch.randn(256, generator=g),
+            torch.randn(256, 11, generator=g),
+            torch.zeros(256),
+        )
+        for _ in range(20)
+    ]
+
+    def updates(td3: TD3) -> Callable[[], None]:
+        def run() -> None:
+            for batch in batches:
+                td3.update(batch)
+
+        return run
+
+    result = alternate(updates(plain), updates(in_place), rounds, per_block=5)
+    return {key: value / 20 if key.endswith("_ms") else value for key, value in result.items()}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1)
@@ -101,11 +141,14 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     critic = critic_steps(args.rounds)
     matmul = matmuls(args.rounds)
+    td3 = td3_updates(args.rounds)
     lines = [
         f"critic step (4000 + 4000 pairs): plain penalty {critic['plain_ms']:.1f} ms, after the "
         f"first layer {critic['fast_ms']:.1f} ms: {critic['speedup']:.2f}x",
         f"256x256x256 matmul: highest {matmul['plain_ms'] * 1e3:.0f} us, medium "
         f"{matmul['fast_ms'] * 1e3:.0f} us: {matmul['speedup']:.2f}x",
+        f"TD3 update: out-of-place ReLUs {td3['plain_ms']:.2f} ms, in place "
+        f"{td3['fast_ms']:.2f} ms: {td3['speedup']:.2f}x",
     ]
     print("\n".join(lines))
     result = {
@@ -113,6 +156,7 @@ def main() -> int:
         "rounds": args.rounds,
         "critic_step": critic,
         "matmul_256": matmul,
+        "td3_update_inplace_relu": td3,
         "commit": git_commit(),
         "torch": torch.__version__,
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
