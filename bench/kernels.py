@@ -12,7 +12,7 @@
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
 a change of machine load during the run biases them less.
 
-Usage: python bench/kernels.py [--threads 1] [--rounds 8] [--out bench/results]
+Usage: python bench/kernels.py [--threads 1] [--rounds 16] [--out bench/results]
 """
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ def td3_updates(rounds: int) -> dict[str, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--rounds", type=int, default=16)
     parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
