@@ -26,8 +26,8 @@ ACTOR_KIND = "lwail-td3-actor"
 
 INPLACE_RELU = functools.partial(nn.ReLU, inplace=True)
 """TD3's activation: a Linear's backward needs its input, not its output, so the ReLU may
-overwrite it. The same numbers, one allocation and pass fewer per layer: 1.02x the update's
-rate (`bench/kernels.py`)."""
+overwrite it. The same numbers, one allocation and pass fewer per layer (a gain within this
+machine's noise: 0.99x-1.02x the update's rate in `bench/kernels.py`)."""
 
 
 @dataclass(frozen=True)
