@@ -161,9 +161,8 @@ class StackedTD3(CompiledSteps):
                 )
 
     def update(self, batches: Sequence[Batch]) -> list[dict[str, Tensor]]:
-        """One TD3 update of every seed, seed k on `batches[k]`; returns each seed's stats
-        (0-d tensors, left on the device)."""
-        self.updates += 1
+        """One TD3 update of every seed, seed k on `batches[k]` with its own target noise;
+        returns each seed's stats (0-d tensors, left on the device)."""
         stack = lambda field: torch.stack([getattr(b, field) for b in batches])  # noqa: E731
         noise = torch.stack(
             [
@@ -172,20 +171,6 @@ class StackedTD3(CompiledSteps):
             ]
         )
         obs = stack("obs")
-        critic_losses, q = self._critic_loss(
-            obs, stack("actions"), stack("rewards"), stack("next_obs"), stack("terminated"), noise
-        )
-        self.critic_optimizer.zero_grad(set_to_none=True)
-        critic_losses.sum().backward()
-        self._critic_optimizer_step()
-        columns = {"td3/critic_loss": critic_losses.detach(), "td3/q": q}
-        if self.updates % self.config.policy_delay == 0:
-            actor_losses = self._actor_loss(obs)
-            self.actor_optimizer.zero_grad(set_to_none=True)
-            # The critics are fixed in this step: only the actors' gradients are computed.
-            actor_losses.sum().backward(inputs=list(self.actor.parameters()))
-            self._actor_optimizer_step()
-            self._update_targets()
-            columns["td3/actor_loss"] = actor_losses.detach()
-        columns = self.kept(columns)
+        inputs = (obs, stack("actions"), stack("rewards"), stack("next_obs"), stack("terminated"))
+        columns = self.gradient_steps((*inputs, noise), obs)
         return [{key: column[k] for key, column in columns.items()} for k in range(len(batches))]

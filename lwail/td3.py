@@ -142,10 +142,13 @@ def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable
 
 
 class CompiledSteps:
-    """The update's pieces (a learner's `critic_loss`, `actor_loss`, optimizer steps and
-    `update_targets`) bound once, under torch.compile or as they are; shared by `TD3` and the
-    stacked seeds' `lwail.stacked.StackedTD3`."""
+    """The update of a TD3 learner (`TD3`, or the stacked seeds' `lwail.stacked.StackedTD3`),
+    from its pieces: `critic_loss`, `actor_loss`, the optimizer steps and `update_targets`,
+    bound once under torch.compile or as they are."""
 
+    config: TD3Config
+    updates: int
+    actor: nn.Module
     critic_optimizer: torch.optim.Optimizer
     actor_optimizer: torch.optim.Optimizer
     critic_loss: Callable[..., tuple[Tensor, Tensor]]
@@ -160,8 +163,28 @@ class CompiledSteps:
         self._actor_optimizer_step = compiled(self.actor_optimizer.step, mode)
         self._update_targets = compiled(self.update_targets, mode)
 
-    def kept(self, stats: dict[str, Tensor]) -> dict[str, Tensor]:
-        """The step's stats, copied where CUDA graphs would overwrite them at the next replay."""
+    def gradient_steps(
+        self, critic_inputs: tuple[Tensor | Batch, ...], obs: Tensor
+    ) -> dict[str, Tensor]:
+        """One critic step on `critic_loss(*critic_inputs)`; every `policy_delay` updates one
+        actor step on `actor_loss(obs)` and the target updates. The losses are 0-d, or (K,) for
+        K stacked seeds (their sum is minimized). Returns the step's stats, left on the device
+        (no host sync per update)."""
+        self.updates += 1
+        critic_loss, q = self._critic_loss(*critic_inputs)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.sum().backward()
+        self._critic_optimizer_step()
+        stats = {"td3/critic_loss": critic_loss.detach(), "td3/q": q}
+        if self.updates % self.config.policy_delay == 0:
+            actor_loss = self._actor_loss(obs)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            # The critics are fixed in this step: only the actor's gradients are computed.
+            actor_loss.sum().backward(inputs=list(self.actor.parameters()))
+            self._actor_optimizer_step()
+            self._update_targets()
+            stats["td3/actor_loss"] = actor_loss.detach()
+        # copied where CUDA graphs would overwrite them at the next replay
         if self.compile_mode == "reduce-overhead":
             return {key: value.clone() for key, value in stats.items()}
         return stats
@@ -232,26 +255,12 @@ class TD3(CompiledSteps):
                 )
 
     def update(self, batch: Batch) -> dict[str, Tensor]:
-        """One critic step; every `policy_delay` updates one actor step and the target updates.
-        Returns the step's stats as 0-d tensors, left on the device (no host sync per update)."""
-        self.updates += 1
+        """One TD3 update on `batch` (`gradient_steps`); its target noise drawn here, with the
+        seed's generator."""
         noise = torch.randn(
             batch.actions.shape, generator=self.generator, device=batch.actions.device
         )
-        critic_loss, q = self._critic_loss(batch, noise)
-        self.critic_optimizer.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self._critic_optimizer_step()
-        info = {"td3/critic_loss": critic_loss.detach(), "td3/q": q}
-        if self.updates % self.config.policy_delay == 0:
-            actor_loss = self._actor_loss(batch.obs)
-            self.actor_optimizer.zero_grad(set_to_none=True)
-            # The critic is fixed in this step: only the actor's gradients are computed.
-            actor_loss.backward(inputs=list(self.actor.parameters()))
-            self._actor_optimizer_step()
-            self._update_targets()
-            info["td3/actor_loss"] = actor_loss.detach()
-        return self.kept(info)
+        return self.gradient_steps((batch, noise), batch.obs)
 
     def state_dict(self) -> dict[str, Any]:
         return {

@@ -21,15 +21,16 @@ def batch(seed: int, n: int = 64) -> Batch:
     )
 
 
-def agent(fused: bool, compile_mode: CompileMode | None = None) -> TD3:
-    torch.manual_seed(0)
+def agent(fused: bool = True, compile_mode: CompileMode | None = None, seed: int = 0) -> TD3:
+    """A small TD3 whose networks and generator are seeded by `seed`."""
+    torch.manual_seed(seed)
     config = TD3Config(hidden=(32, 32), batch_size=64)
     return TD3(
         obs_dim=5,
         act_dim=2,
         max_action=2.0,
         config=config,
-        generator=torch.Generator().manual_seed(0),
+        generator=torch.Generator().manual_seed(seed),
         fused=fused,
         compile_mode=compile_mode,
     )
@@ -108,25 +109,11 @@ def test_compiled_update_matches_the_plain_one():
     assert not torch.allclose(compiled.actor(batch(0).obs), agent(fused=True).actor(batch(0).obs))
 
 
-def seeded_agent(seed: int, compile_mode: CompileMode | None = None) -> TD3:
-    torch.manual_seed(seed)
-    config = TD3Config(hidden=(32, 32), batch_size=64)
-    generator = torch.Generator().manual_seed(seed)
-    return TD3(
-        obs_dim=5,
-        act_dim=2,
-        max_action=2.0,
-        config=config,
-        generator=generator,
-        compile_mode=compile_mode,
-    )
-
-
 @pytest.mark.parametrize("compile_mode", [None, "default"])
 def test_stacked_seeds_update_as_their_separate_agents_do(compile_mode: CompileMode | None):
     seeds = (0, 1, 2)
-    alone = [seeded_agent(s) for s in seeds]
-    to_stack = [seeded_agent(s, compile_mode) for s in seeds]
+    alone = [agent(seed=s) for s in seeds]
+    to_stack = [agent(compile_mode=compile_mode, seed=s) for s in seeds]
     stacked = StackedTD3(to_stack, [a.generator for a in to_stack])
     for step in range(20):  # seed k gets its own batches; 20 updates = 10 actor steps
         batches = [batch(100 * k + step) for k in range(len(seeds))]
