@@ -1,4 +1,4 @@
-"""Three pieces behind the loop's numbers, each beside its plain version in one run.
+"""Four pieces behind the loop's numbers, each beside its plain version in one run.
 
 - `critic step`: one full-batch step of LWAIL's critic (ICVF phi's 256-wide embeddings, 4000
   expert and 4000 agent pairs, the paper's [64, 64] critic) with the gradient penalty taken
@@ -6,8 +6,10 @@
   (`lwail.critic.gradient_penalty`).
 - `matmul`: a (256, 256) x (256, 256) float32 matmul with bias, as TD3's hidden layer on a
   batch, at `matmul_precision` 'highest' and 'medium'.
-- `td3 update`: TD3's update on Hopper-sized random batches with its ReLUs in place
-  (`lwail.td3.INPLACE_RELU`) beside the same networks with out-of-place ReLUs.
+- `td3 update`: TD3's update on Hopper-sized random batches, autograd's path, with its ReLUs
+  in place (`lwail.td3.INPLACE_RELU`) beside the same networks with out-of-place ReLUs.
+- `td3 gradients`: the same update with the hand-written gradients of `lwail.backprop` (the
+  eager default) beside autograd's.
 
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
 a change of machine load during the run biases them less.
@@ -96,19 +98,21 @@ def matmuls(rounds: int) -> dict[str, float]:
     return {key: value / 50 if key.endswith("_ms") else value for key, value in result.items()}
 
 
-def td3_updates(rounds: int) -> dict[str, float]:
-    def agent() -> TD3:
-        torch.manual_seed(0)
-        generator = torch.Generator().manual_seed(0)
-        return TD3(obs_dim=11, act_dim=3, max_action=1.0, config=TD3Config(), generator=generator)
+def td3_agent(hand_gradients: bool) -> TD3:
+    torch.manual_seed(0)
+    generator = torch.Generator().manual_seed(0)
+    return TD3(
+        obs_dim=11,
+        act_dim=3,
+        max_action=1.0,
+        config=TD3Config(),
+        generator=generator,
+        hand_gradients=hand_gradients,
+    )
 
-    in_place, plain = agent(), agent()
-    for net in (plain.actor, plain.critic, plain.actor_target, plain.critic_target):
-        for layers in net.modules():
-            if isinstance(layers, nn.Sequential):
-                for i, layer in enumerate(layers):
-                    if isinstance(layer, nn.ReLU):
-                        layers[i] = nn.ReLU()
+
+def td3_updates(plain: TD3, fast: TD3, rounds: int) -> dict[str, float]:
+    """Milliseconds per update of two TD3s on the same Hopper-sized random batches."""
     g = torch.Generator().manual_seed(1)
     batches = [
         Batch(
@@ -128,8 +132,25 @@ def td3_updates(rounds: int) -> dict[str, float]:
 
         return run
 
-    result = alternate(updates(plain), updates(in_place), rounds, per_block=5)
+    result = alternate(updates(plain), updates(fast), rounds, per_block=5)
     return {key: value / 20 if key.endswith("_ms") else value for key, value in result.items()}
+
+
+def inplace_relu(rounds: int) -> dict[str, float]:
+    """Autograd's update (the modules' ReLUs; the hand-written one calls none) with out-of-place
+    ReLUs beside in-place ones."""
+    in_place, plain = td3_agent(hand_gradients=False), td3_agent(hand_gradients=False)
+    for net in (plain.actor, plain.critic, plain.actor_target, plain.critic_target):
+        for layers in net.modules():
+            if isinstance(layers, nn.Sequential):
+                for i, layer in enumerate(layers):
+                    if isinstance(layer, nn.ReLU):
+                        layers[i] = nn.ReLU()
+    return td3_updates(plain, in_place, rounds)
+
+
+def hand_gradients(rounds: int) -> dict[str, float]:
+    return td3_updates(td3_agent(hand_gradients=False), td3_agent(hand_gradients=True), rounds)
 
 
 def main() -> int:
@@ -141,14 +162,17 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     critic = critic_steps(args.rounds)
     matmul = matmuls(args.rounds)
-    td3 = td3_updates(args.rounds)
+    relu = inplace_relu(args.rounds)
+    gradients = hand_gradients(args.rounds)
     lines = [
         f"critic step (4000 + 4000 pairs): plain penalty {critic['plain_ms']:.1f} ms, after the "
         f"first layer {critic['fast_ms']:.1f} ms: {critic['speedup']:.2f}x",
         f"256x256x256 matmul: highest {matmul['plain_ms'] * 1e3:.0f} us, medium "
         f"{matmul['fast_ms'] * 1e3:.0f} us: {matmul['speedup']:.2f}x",
-        f"TD3 update: out-of-place ReLUs {td3['plain_ms']:.2f} ms, in place "
-        f"{td3['fast_ms']:.2f} ms: {td3['speedup']:.2f}x",
+        f"TD3 update (autograd): out-of-place ReLUs {relu['plain_ms']:.2f} ms, in place "
+        f"{relu['fast_ms']:.2f} ms: {relu['speedup']:.2f}x",
+        f"TD3 update: autograd {gradients['plain_ms']:.2f} ms, hand-written gradients "
+        f"{gradients['fast_ms']:.2f} ms: {gradients['speedup']:.2f}x",
     ]
     print("\n".join(lines))
     result = {
@@ -156,7 +180,8 @@ def main() -> int:
         "rounds": args.rounds,
         "critic_step": critic,
         "matmul_256": matmul,
-        "td3_update_inplace_relu": td3,
+        "td3_update_inplace_relu": relu,
+        "td3_update_hand_gradients": gradients,
         "commit": git_commit(),
         "torch": torch.__version__,
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),

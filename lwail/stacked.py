@@ -20,6 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from lwail import backprop
 from lwail.td3 import (
     TD3,
     Actor,
@@ -46,14 +47,13 @@ class StackedMLP(nn.Module):
             for i in range(len(layers[0]))
         )
 
+    def layers(self) -> list[tuple[Tensor, Tensor]]:
+        """The (K, out, in) weights and (K, out) biases, layer by layer (`lwail.backprop`)."""
+        return list(zip(self.weights, self.biases, strict=True))
+
     def forward(self, x: Tensor) -> Tensor:
         """(K, B, in) -> (K, B, out): every seed's batch through its own network."""
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
-            if i < last:
-                x = torch.relu_(x)  # in place, as TD3's own (`INPLACE_RELU`)
-        return x
+        return backprop.forward(self.layers(), x)[0]
 
     def member(self, k: int, x: Tensor) -> Tensor:
         """Seed k's network alone on (B, in) or (in,) inputs, as its nn.Sequential computes it."""
@@ -86,7 +86,7 @@ class StackedTD3(CompiledSteps):
         critic = [*self.q1.parameters(), *self.q2.parameters()]
         self.critic_optimizer = torch.optim.Adam(critic, c.critic_lr, fused=fused)
         self.updates = 0
-        self.compile_steps(first.compile_mode)
+        self.compile_steps(first.compile_mode, first.hand_gradients)
 
     def __len__(self) -> int:
         return len(self.generators)
@@ -113,33 +113,29 @@ class StackedTD3(CompiledSteps):
     def _policy(self, net: StackedMLP, obs: Tensor) -> Tensor:
         return self.max_action * torch.tanh(net(obs))
 
-    def critic_loss(
-        self,
-        obs: Tensor,
-        actions: Tensor,
-        rewards: Tensor,
-        next_obs: Tensor,
-        terminated: Tensor,
-        noise: Tensor,
-    ) -> tuple[Tensor, Tensor]:
-        """(K,) critic losses (TD3's target, as `td3_target` computes it) and (K,) Q1 means,
-        on (K, B, ...) batches and (K, B, act) standard normal noise."""
+    def target(self, batch: Batch, noise: Tensor) -> Tensor:
+        """(K, B) TD3 targets of a (K, B, ...) batch, as `td3_target` computes them, with
+        (K, B, act) standard normal target noise."""
         c = self.config
         with torch.no_grad():
             next_action = smoothed_action(
-                self._policy(self.actor_target, next_obs),
+                self._policy(self.actor_target, batch.next_obs),
                 noise,
                 c.policy_noise,
                 c.noise_clip,
                 self.max_action,
             )
-            x_next = torch.cat([next_obs, next_action], -1)
+            x_next = torch.cat([batch.next_obs, next_action], -1)
             next_q1, next_q2 = (
                 self.q1_target(x_next).squeeze(-1),
                 self.q2_target(x_next).squeeze(-1),
             )
-            target = bootstrapped(rewards, terminated, c.gamma, next_q1, next_q2)
-        x = torch.cat([obs, actions], -1)
+            return bootstrapped(batch.rewards, batch.terminated, c.gamma, next_q1, next_q2)
+
+    def critic_loss(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """(K,) critic losses against `target` and (K,) Q1 means, on a (K, B, ...) batch."""
+        target = self.target(batch, noise)
+        x = torch.cat([batch.obs, batch.actions], -1)
         q1, q2 = self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
         losses = ((q1 - target) ** 2).mean(1) + ((q2 - target) ** 2).mean(1)
         return losses, q1.detach().mean(1)
@@ -148,6 +144,9 @@ class StackedTD3(CompiledSteps):
         """(K,) actor losses, -Q1(s, pi(s)) averaged over each seed's batch."""
         policy_action = self._policy(self.actor, obs)
         return -self.q1(torch.cat([obs, policy_action], -1)).squeeze(-1).mean(1)
+
+    def layers(self) -> dict[str, backprop.Layers]:
+        return {"actor": self.actor.layers(), "q1": self.q1.layers(), "q2": self.q2.layers()}
 
     def update_targets(self) -> None:
         with torch.no_grad():
@@ -170,7 +169,7 @@ class StackedTD3(CompiledSteps):
                 for b, g in zip(batches, self.generators, strict=True)
             ]
         )
-        obs = stack("obs")
-        inputs = (obs, stack("actions"), stack("rewards"), stack("next_obs"), stack("terminated"))
-        columns = self.gradient_steps((*inputs, noise), obs)
+        fields = ("obs", "actions", "rewards", "next_obs", "terminated")
+        batch = Batch(*(stack(field) for field in fields))
+        columns = self.gradient_steps(batch, noise)
         return [{key: column[k] for key, column in columns.items()} for k in range(len(batches))]

@@ -18,6 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from lwail import backprop
 from lwail.errors import UserError
 from lwail.io import write_with
 from lwail.nets import mlp
@@ -143,47 +144,80 @@ def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable
 
 class CompiledSteps:
     """The update of a TD3 learner (`TD3`, or the stacked seeds' `lwail.stacked.StackedTD3`),
-    from its pieces: `critic_loss`, `actor_loss`, the optimizer steps and `update_targets`,
-    bound once under torch.compile or as they are."""
+    from its pieces: the losses' gradients, the optimizer steps and `update_targets`.
+
+    The gradients come from the learner's hand-written `critic_gradients` and `actor_gradients`
+    (`lwail.backprop`), or, with `hand_gradients=False` or a `compile_mode`, from autograd on
+    its `critic_loss` and `actor_loss`; the pieces are bound once, under torch.compile or as
+    they are."""
 
     config: TD3Config
     updates: int
     actor: nn.Module
     critic_optimizer: torch.optim.Optimizer
     actor_optimizer: torch.optim.Optimizer
-    critic_loss: Callable[..., tuple[Tensor, Tensor]]
-    actor_loss: Callable[..., Tensor]
+    critic_loss: Callable[[Batch, Tensor], tuple[Tensor, Tensor]]
+    actor_loss: Callable[[Tensor], Tensor]
+    target: Callable[[Batch, Tensor], Tensor]
     update_targets: Callable[[], None]
+    max_action: float
 
-    def compile_steps(self, mode: CompileMode | None) -> None:
+    def layers(self) -> dict[str, backprop.Layers]:
+        """The "actor", "q1" and "q2" networks as `lwail.backprop` layers."""
+        raise NotImplementedError
+
+    def critic_gradients(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """`critic_loss` and its gradients, written out (`lwail.backprop`)."""
+        layers = self.layers()
+        x = torch.cat([batch.obs, batch.actions], -1)
+        return backprop.critic_gradients(layers["q1"], layers["q2"], x, self.target(batch, noise))
+
+    def actor_gradients(self, obs: Tensor) -> Tensor:
+        """`actor_loss` and the actor's gradients, written out (`lwail.backprop`)."""
+        layers = self.layers()
+        return backprop.actor_gradients(layers["actor"], layers["q1"], obs, self.max_action)
+
+    def compile_steps(self, mode: CompileMode | None, hand_gradients: bool) -> None:
         self.compile_mode = mode
-        self._critic_loss = compiled(self.critic_loss, mode)
-        self._actor_loss = compiled(self.actor_loss, mode)
+        self.hand_gradients = hand_gradients and mode is None
+        if self.hand_gradients:
+            self._critic_gradients = self.critic_gradients
+            self._actor_gradients = self.actor_gradients
+        else:
+            self._critic_loss = compiled(self.critic_loss, mode)
+            self._actor_loss = compiled(self.actor_loss, mode)
+            self._critic_gradients = self._autograd_critic_gradients
+            self._actor_gradients = self._autograd_actor_gradients
         self._critic_optimizer_step = compiled(self.critic_optimizer.step, mode)
         self._actor_optimizer_step = compiled(self.actor_optimizer.step, mode)
         self._update_targets = compiled(self.update_targets, mode)
 
-    def gradient_steps(
-        self, critic_inputs: tuple[Tensor | Batch, ...], obs: Tensor
-    ) -> dict[str, Tensor]:
-        """One critic step on `critic_loss(*critic_inputs)`; every `policy_delay` updates one
-        actor step on `actor_loss(obs)` and the target updates. The losses are 0-d, or (K,) for
-        K stacked seeds (their sum is minimized). Returns the step's stats, left on the device
-        (no host sync per update)."""
-        self.updates += 1
-        critic_loss, q = self._critic_loss(*critic_inputs)
+    def _autograd_critic_gradients(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
+        critic_loss, q = self._critic_loss(batch, noise)
         self.critic_optimizer.zero_grad(set_to_none=True)
         critic_loss.sum().backward()
+        return critic_loss.detach(), q
+
+    def _autograd_actor_gradients(self, obs: Tensor) -> Tensor:
+        actor_loss = self._actor_loss(obs)
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        # The critics are fixed in this step: only the actor's gradients are computed.
+        actor_loss.sum().backward(inputs=list(self.actor.parameters()))
+        return actor_loss.detach()
+
+    def gradient_steps(self, batch: Batch, noise: Tensor) -> dict[str, Tensor]:
+        """One critic step on the critic loss of `batch` with this target noise; every
+        `policy_delay` updates one actor step on the actor loss of its states and the target
+        updates. The batch is (B, ...), or (K, B, ...) for K stacked seeds, whose (K,) losses
+        are summed. Returns the step's stats, left on the device (no host sync per update)."""
+        self.updates += 1
+        critic_loss, q = self._critic_gradients(batch, noise)
         self._critic_optimizer_step()
-        stats = {"td3/critic_loss": critic_loss.detach(), "td3/q": q}
+        stats = {"td3/critic_loss": critic_loss, "td3/q": q}
         if self.updates % self.config.policy_delay == 0:
-            actor_loss = self._actor_loss(obs)
-            self.actor_optimizer.zero_grad(set_to_none=True)
-            # The critics are fixed in this step: only the actor's gradients are computed.
-            actor_loss.sum().backward(inputs=list(self.actor.parameters()))
+            stats["td3/actor_loss"] = self._actor_gradients(batch.obs)
             self._actor_optimizer_step()
             self._update_targets()
-            stats["td3/actor_loss"] = actor_loss.detach()
         # copied where CUDA graphs would overwrite them at the next replay
         if self.compile_mode == "reduce-overhead":
             return {key: value.clone() for key, value in stats.items()}
@@ -204,10 +238,12 @@ class TD3(CompiledSteps):
         generator: torch.Generator | None = None,
         fused: bool = True,
         compile_mode: CompileMode | None = None,
+        hand_gradients: bool = True,
     ) -> None:
         """`fused`: Adam's fused kernel (one pass over all parameters). `compile_mode`: run the
-        losses, the optimizer steps and the target update under torch.compile. Tests show both
-        match the plain per-op path to float tolerance."""
+        losses, the optimizer steps and the target update under torch.compile. `hand_gradients`:
+        the gradients of `lwail.backprop` rather than autograd's (eager updates only). Tests
+        show each matches the plain per-op autograd path to float tolerance."""
         self.config = config
         self.generator = generator
         self.actor = Actor(obs_dim, act_dim, max_action, config.hidden).to(device)
@@ -217,17 +253,29 @@ class TD3(CompiledSteps):
         self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr, fused)
         self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr, fused)
         self.updates = 0
-        self.compile_steps(compile_mode)
+        self.max_action = max_action
+        self._layers = {
+            name: backprop.linear_layers(net)
+            for name, net in (
+                ("actor", self.actor.net),
+                ("q1", self.critic.q1),
+                ("q2", self.critic.q2),
+            )
+        }
+        self.compile_steps(compile_mode, hand_gradients)
 
     def act(self, obs: Tensor) -> Tensor:
         """The deterministic action for (B, obs) or (obs,) observations."""
         with torch.no_grad():
             return self.actor(obs)
 
-    def critic_loss(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
-        """Both critics' squared TD errors against the TD3 target, and Q1's mean (a stat)."""
+    def layers(self) -> dict[str, backprop.Layers]:
+        return self._layers
+
+    def target(self, batch: Batch, noise: Tensor) -> Tensor:
+        """The TD3 target of `batch` (`td3_target`), with this standard normal target noise."""
         c = self.config
-        target = td3_target(
+        return td3_target(
             self.critic_target,
             self.actor_target,
             batch,
@@ -236,6 +284,10 @@ class TD3(CompiledSteps):
             c.noise_clip,
             noise,
         )
+
+    def critic_loss(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """Both critics' squared TD errors against the TD3 target, and Q1's mean (a stat)."""
+        target = self.target(batch, noise)
         q1, q2 = self.critic(batch.obs, batch.actions)
         return F.mse_loss(q1, target) + F.mse_loss(q2, target), q1.detach().mean()
 
@@ -260,7 +312,7 @@ class TD3(CompiledSteps):
         noise = torch.randn(
             batch.actions.shape, generator=self.generator, device=batch.actions.device
         )
-        return self.gradient_steps((batch, noise), batch.obs)
+        return self.gradient_steps(batch, noise)
 
     def state_dict(self) -> dict[str, Any]:
         return {

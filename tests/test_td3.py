@@ -1,4 +1,5 @@
-"""TD3: its target, its policy delay, the fused and compiled paths, and stacked seeds."""
+"""TD3: its target, its policy delay, the fused, compiled and hand-written gradient paths, and
+stacked seeds."""
 
 from __future__ import annotations
 
@@ -21,7 +22,12 @@ def batch(seed: int, n: int = 64) -> Batch:
     )
 
 
-def agent(fused: bool = True, compile_mode: CompileMode | None = None, seed: int = 0) -> TD3:
+def agent(
+    fused: bool = True,
+    compile_mode: CompileMode | None = None,
+    seed: int = 0,
+    hand_gradients: bool = True,
+) -> TD3:
     """A small TD3 whose networks and generator are seeded by `seed`."""
     torch.manual_seed(seed)
     config = TD3Config(hidden=(32, 32), batch_size=64)
@@ -33,6 +39,7 @@ def agent(fused: bool = True, compile_mode: CompileMode | None = None, seed: int
         generator=torch.Generator().manual_seed(seed),
         fused=fused,
         compile_mode=compile_mode,
+        hand_gradients=hand_gradients,
     )
 
 
@@ -80,7 +87,8 @@ def test_fused_adam_matches_the_per_parameter_loop():
 
 
 def test_in_place_relu_gives_the_out_of_place_numbers_exactly():
-    in_place, plain = agent(fused=True), agent(fused=True)
+    # autograd's path: the hand-written one never calls the modules' ReLUs
+    in_place, plain = agent(hand_gradients=False), agent(hand_gradients=False)
     for net in (plain.actor, plain.critic, plain.actor_target, plain.critic_target):
         for layers in net.modules():
             if isinstance(layers, nn.Sequential):
@@ -97,23 +105,63 @@ def test_in_place_relu_gives_the_out_of_place_numbers_exactly():
         assert torch.equal(p, q)
 
 
-def test_compiled_update_matches_the_plain_one():
-    compiled, plain = agent(fused=True, compile_mode="default"), agent(fused=True)
+@pytest.mark.parametrize(
+    "fast", [{"compile_mode": "default"}, {"hand_gradients": True}], ids=["compiled", "hand"]
+)
+def test_fast_update_matches_plain_autograd(fast: dict):
+    fast_agent, plain = agent(**fast), agent(hand_gradients=False)
+    assert fast_agent.hand_gradients == fast.get("hand_gradients", False)
+    assert not plain.hand_gradients and plain.compile_mode is None
     for step in range(20):  # 10 actor steps
-        got, expected = compiled.update(batch(step)), plain.update(batch(step))
+        got, expected = fast_agent.update(batch(step)), plain.update(batch(step))
         assert got.keys() == expected.keys()
         for key, value in expected.items():
             torch.testing.assert_close(got[key], value, rtol=1e-4, atol=1e-5)
-    assert_same_networks(compiled, plain)
+    assert_same_networks(fast_agent, plain)
     # the networks did move: the comparison is not between two untouched inits
-    assert not torch.allclose(compiled.actor(batch(0).obs), agent(fused=True).actor(batch(0).obs))
+    assert not torch.allclose(fast_agent.actor(batch(0).obs), agent().actor(batch(0).obs))
 
 
-@pytest.mark.parametrize("compile_mode", [None, "default"])
-def test_stacked_seeds_update_as_their_separate_agents_do(compile_mode: CompileMode | None):
+def test_hand_written_gradients_are_autograds():
+    td3, b = agent(), batch(0)
+    noise = torch.randn(b.actions.shape)
+    actor_params, critic_params = list(td3.actor.parameters()), list(td3.critic.parameters())
+
+    def gradients(params: list[nn.Parameter]) -> list[torch.Tensor]:
+        return [p.grad.clone() for p in params]  # type: ignore[union-attr]
+
+    hand_loss, hand_q = td3.critic_gradients(b, noise)
+    hand_critic = gradients(critic_params)
+    hand_actor_loss = td3.actor_gradients(b.obs)
+    hand_actor = gradients(actor_params)
+    for p in [*actor_params, *critic_params]:
+        p.grad = None
+    loss, q = td3.critic_loss(b, noise)
+    loss.backward()
+    plain_critic = gradients(critic_params)
+    actor_loss = td3.actor_loss(b.obs)
+    actor_loss.backward(inputs=actor_params)
+    for got, expected in [
+        (hand_loss, loss.detach()),
+        (hand_q, q),
+        (hand_actor_loss, actor_loss.detach()),
+        *zip(hand_critic, plain_critic, strict=True),
+        *zip(hand_actor, gradients(actor_params), strict=True),
+    ]:
+        torch.testing.assert_close(got, expected)
+
+
+@pytest.mark.parametrize(
+    ("compile_mode", "hand_gradients"), [(None, True), (None, False), ("default", False)]
+)
+def test_stacked_seeds_update_as_their_separate_agents_do(
+    compile_mode: CompileMode | None, hand_gradients: bool
+):
     seeds = (0, 1, 2)
-    alone = [agent(seed=s) for s in seeds]
-    to_stack = [agent(compile_mode=compile_mode, seed=s) for s in seeds]
+    alone = [agent(seed=s, hand_gradients=False) for s in seeds]
+    to_stack = [
+        agent(compile_mode=compile_mode, seed=s, hand_gradients=hand_gradients) for s in seeds
+    ]
     stacked = StackedTD3(to_stack, [a.generator for a in to_stack])
     for step in range(20):  # seed k gets its own batches; 20 updates = 10 actor steps
         batches = [batch(100 * k + step) for k in range(len(seeds))]

@@ -1,0 +1,106 @@
+"""TD3's gradients written out for its ReLU MLPs: the eager update's default (`lwail.td3`).
+
+Why by hand: on CPU a TD3 update of 256-wide networks is a dozen matmuls near the core's float32
+peak, and autograd's work around them (graph nodes, gradient accumulation, a fresh buffer per
+intermediate) is a large part of the rest. Written out, the backward pass is the same matmuls
+and ReLU masks and gives the same numbers to float rounding (tests compare them with
+autograd's), in fewer, larger steps: the update is faster (`bench/kernels.py`, `td3 gradients`).
+A compiled update (`compile_mode`) differentiates the autograd losses instead.
+
+A network is its `Layers`: (weight, bias) pairs as `nn.Linear` holds them, (out, in) and (out,),
+or stacked over K seeds (`lwail.stacked`), (K, out, in) and (K, out), with ReLU between layers.
+Every function takes either form; the batch is the second-to-last dim, so a loss is 0-d, or
+(K,) for stacked seeds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor, nn
+
+Layers = Sequence[tuple[Tensor, Tensor]]
+
+
+def linear_layers(net: nn.Sequential) -> list[tuple[Tensor, Tensor]]:
+    """The (weight, bias) pairs of a Linear-ReLU-...-Linear net; any other structure is refused,
+    since `backward` knows only ReLU."""
+    modules = list(net)
+    linears, activations = modules[::2], modules[1::2]
+    if (
+        len(modules) % 2 == 0
+        or not all(isinstance(m, nn.Linear) for m in linears)
+        or not all(isinstance(m, nn.ReLU) for m in activations)
+    ):
+        raise TypeError(f"hand-written gradients need a Linear-ReLU-...-Linear net, not {net}")
+    return [(m.weight, m.bias) for m in linears]
+
+
+def affine(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
+    """x W^T + b, one fused matmul: (B, in) -> (B, out), or (K, B, in) -> (K, B, out)."""
+    if x.dim() == 2:
+        return torch.addmm(bias, x, weight.t())
+    return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+
+
+def forward(layers: Layers, x: Tensor) -> tuple[Tensor, list[Tensor]]:
+    """The net's output, and each layer's input (what `backward` needs)."""
+    inputs = []
+    last = len(layers) - 1
+    for i, (weight, bias) in enumerate(layers):
+        inputs.append(x)
+        x = affine(x, weight, bias)
+        if i < last:
+            x = torch.relu_(x)  # a layer's backward needs its input, not its output
+    return x, inputs
+
+
+def backward(
+    layers: Layers, inputs: Sequence[Tensor], grad: Tensor, *, weights: bool, to_input: bool
+) -> Tensor | None:
+    """Backpropagate d loss / d output through the net `forward` ran. With `weights`, every
+    layer's weight and bias gradient is stored in its `.grad` (replacing what was there); with
+    `to_input`, d loss / d input is returned."""
+    for i in reversed(range(len(layers))):
+        weight, bias = layers[i]
+        if weights:
+            weight.grad = grad.transpose(-1, -2) @ inputs[i]
+            bias.grad = grad.sum(-2)
+        if i == 0 and not to_input:
+            return None
+        grad = grad @ weight
+        if i > 0:  # through the ReLU whose output is this layer's input
+            grad = torch.ops.aten.threshold_backward(grad, inputs[i], 0.0)
+    return grad
+
+
+@torch.no_grad()
+def critic_gradients(q1: Layers, q2: Layers, x: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:
+    """TD3's critic loss, mean (Q1 - y)^2 + mean (Q2 - y)^2 on inputs x = concat(s, a) against
+    the target y, with both critics' gradients stored; returns it and Q1's mean (a stat)."""
+    losses, means = [], []
+    for layers in (q1, q2):
+        q, inputs = forward(layers, x)
+        error = q.squeeze(-1) - target
+        losses.append(error.square().mean(-1))
+        means.append(q.squeeze(-1).mean(-1))
+        grad = (error * (2.0 / error.shape[-1])).unsqueeze(-1)
+        backward(layers, inputs, grad, weights=True, to_input=False)
+    return losses[0] + losses[1], means[0]
+
+
+@torch.no_grad()
+def actor_gradients(actor: Layers, q1: Layers, obs: Tensor, max_action: float) -> Tensor:
+    """TD3's actor loss, -mean Q1(s, pi(s)) with pi(s) = max_action tanh(actor(s)), with the
+    actor's gradients stored (the critic is fixed in this step: its `.grad` is not touched)."""
+    pre_tanh, actor_inputs = forward(actor, obs)
+    squashed = torch.tanh(pre_tanh)
+    q, q_inputs = forward(q1, torch.cat([obs, max_action * squashed], -1))
+    grad_q = torch.full_like(q, -1.0 / q.shape[-2])
+    grad_x = backward(q1, q_inputs, grad_q, weights=False, to_input=True)
+    assert grad_x is not None
+    grad_action = grad_x[..., obs.shape[-1] :]
+    grad_pre_tanh = grad_action * (max_action * (1.0 - squashed * squashed))
+    backward(actor, actor_inputs, grad_pre_tanh, weights=True, to_input=False)
+    return -q.squeeze(-1).mean(-1)
