@@ -1,4 +1,4 @@
-"""Four pieces behind the loop's numbers, each beside its plain version in one run.
+"""Three pieces behind the loop's numbers, each beside its plain version in one run.
 
 - `critic step`: one full-batch step of LWAIL's critic (ICVF phi's 256-wide embeddings, 4000
   expert and 4000 agent pairs, the paper's [64, 64] critic) with the gradient penalty taken
@@ -6,10 +6,8 @@
   (`lwail.critic.gradient_penalty`).
 - `matmul`: a (256, 256) x (256, 256) float32 matmul with bias, as TD3's hidden layer on a
   batch, at `matmul_precision` 'highest' and 'medium'.
-- `td3 update`: TD3's update on Hopper-sized random batches, autograd's path, with its ReLUs
-  in place (`lwail.td3.INPLACE_RELU`) beside the same networks with out-of-place ReLUs.
-- `td3 gradients`: the same update with the hand-written gradients of `lwail.backprop` (the
-  eager default) beside autograd's.
+- `td3 update`: TD3's update on Hopper-sized random batches with the hand-written gradients of
+  `lwail.backprop` (the eager default) beside autograd's.
 
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
 a change of machine load during the run biases them less.
@@ -27,7 +25,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from torch import nn
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -136,19 +133,6 @@ def td3_updates(plain: TD3, fast: TD3, rounds: int) -> dict[str, float]:
     return {key: value / 20 if key.endswith("_ms") else value for key, value in result.items()}
 
 
-def inplace_relu(rounds: int) -> dict[str, float]:
-    """Autograd's update (the modules' ReLUs; the hand-written one calls none) with out-of-place
-    ReLUs beside in-place ones."""
-    in_place, plain = td3_agent(hand_gradients=False), td3_agent(hand_gradients=False)
-    for net in (plain.actor, plain.critic, plain.actor_target, plain.critic_target):
-        for layers in net.modules():
-            if isinstance(layers, nn.Sequential):
-                for i, layer in enumerate(layers):
-                    if isinstance(layer, nn.ReLU):
-                        layers[i] = nn.ReLU()
-    return td3_updates(plain, in_place, rounds)
-
-
 def hand_gradients(rounds: int) -> dict[str, float]:
     return td3_updates(td3_agent(hand_gradients=False), td3_agent(hand_gradients=True), rounds)
 
@@ -162,15 +146,12 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     critic = critic_steps(args.rounds)
     matmul = matmuls(args.rounds)
-    relu = inplace_relu(args.rounds)
     gradients = hand_gradients(args.rounds)
     lines = [
         f"critic step (4000 + 4000 pairs): plain penalty {critic['plain_ms']:.1f} ms, after the "
         f"first layer {critic['fast_ms']:.1f} ms: {critic['speedup']:.2f}x",
         f"256x256x256 matmul: highest {matmul['plain_ms'] * 1e3:.0f} us, medium "
         f"{matmul['fast_ms'] * 1e3:.0f} us: {matmul['speedup']:.2f}x",
-        f"TD3 update (autograd): out-of-place ReLUs {relu['plain_ms']:.2f} ms, in place "
-        f"{relu['fast_ms']:.2f} ms: {relu['speedup']:.2f}x",
         f"TD3 update: autograd {gradients['plain_ms']:.2f} ms, hand-written gradients "
         f"{gradients['fast_ms']:.2f} ms: {gradients['speedup']:.2f}x",
     ]
@@ -180,7 +161,6 @@ def main() -> int:
         "rounds": args.rounds,
         "critic_step": critic,
         "matmul_256": matmul,
-        "td3_update_inplace_relu": relu,
         "td3_update_hand_gradients": gradients,
         "commit": git_commit(),
         "torch": torch.__version__,

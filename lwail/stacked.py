@@ -21,15 +21,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from lwail import backprop
-from lwail.td3 import (
-    TD3,
-    Actor,
-    Batch,
-    CompiledSteps,
-    TD3Config,
-    bootstrapped,
-    smoothed_action,
-)
+from lwail.td3 import TD3, Actor, Batch, TD3Config, TD3Update
 
 
 class StackedMLP(nn.Module):
@@ -51,10 +43,6 @@ class StackedMLP(nn.Module):
         """The (K, out, in) weights and (K, out) biases, layer by layer (`lwail.backprop`)."""
         return list(zip(self.weights, self.biases, strict=True))
 
-    def forward(self, x: Tensor) -> Tensor:
-        """(K, B, in) -> (K, B, out): every seed's batch through its own network."""
-        return backprop.forward(self.layers(), x)[0]
-
     def member(self, k: int, x: Tensor) -> Tensor:
         """Seed k's network alone on (B, in) or (in,) inputs, as its nn.Sequential computes it."""
         last = len(self.weights) - 1
@@ -65,7 +53,7 @@ class StackedMLP(nn.Module):
         return x
 
 
-class StackedTD3(CompiledSteps):
+class StackedTD3(TD3Update):
     """The TD3 update of K seeds at once; seed k's numbers are those of `agents[k]` trained
     alone, up to the float rounding of batched matmuls."""
 
@@ -110,54 +98,16 @@ class StackedTD3(CompiledSteps):
                 layer.bias.copy_(bias[k])
         return actor
 
-    def _policy(self, net: StackedMLP, obs: Tensor) -> Tensor:
-        return self.max_action * torch.tanh(net(obs))
-
-    def target(self, batch: Batch, noise: Tensor) -> Tensor:
-        """(K, B) TD3 targets of a (K, B, ...) batch, as `td3_target` computes them, with
-        (K, B, act) standard normal target noise."""
-        c = self.config
-        with torch.no_grad():
-            next_action = smoothed_action(
-                self._policy(self.actor_target, batch.next_obs),
-                noise,
-                c.policy_noise,
-                c.noise_clip,
-                self.max_action,
-            )
-            x_next = torch.cat([batch.next_obs, next_action], -1)
-            next_q1, next_q2 = (
-                self.q1_target(x_next).squeeze(-1),
-                self.q2_target(x_next).squeeze(-1),
-            )
-            return bootstrapped(batch.rewards, batch.terminated, c.gamma, next_q1, next_q2)
-
-    def critic_loss(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
-        """(K,) critic losses against `target` and (K,) Q1 means, on a (K, B, ...) batch."""
-        target = self.target(batch, noise)
-        x = torch.cat([batch.obs, batch.actions], -1)
-        q1, q2 = self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
-        losses = ((q1 - target) ** 2).mean(1) + ((q2 - target) ** 2).mean(1)
-        return losses, q1.detach().mean(1)
-
-    def actor_loss(self, obs: Tensor) -> Tensor:
-        """(K,) actor losses, -Q1(s, pi(s)) averaged over each seed's batch."""
-        policy_action = self._policy(self.actor, obs)
-        return -self.q1(torch.cat([obs, policy_action], -1)).squeeze(-1).mean(1)
-
     def layers(self) -> dict[str, backprop.Layers]:
-        return {"actor": self.actor.layers(), "q1": self.q1.layers(), "q2": self.q2.layers()}
-
-    def update_targets(self) -> None:
-        with torch.no_grad():
-            for net, target_net in (
-                (self.q1, self.q1_target),
-                (self.q2, self.q2_target),
-                (self.actor, self.actor_target),
-            ):
-                torch._foreach_lerp_(
-                    list(target_net.parameters()), list(net.parameters()), self.config.tau
-                )
+        nets = {
+            "actor": self.actor,
+            "q1": self.q1,
+            "q2": self.q2,
+            "actor_target": self.actor_target,
+            "q1_target": self.q1_target,
+            "q2_target": self.q2_target,
+        }
+        return {name: net.layers() for name, net in nets.items()}
 
     def update(self, batches: Sequence[Batch]) -> list[dict[str, Tensor]]:
         """One TD3 update of every seed, seed k on `batches[k]` with its own target noise;

@@ -7,7 +7,6 @@ Reused by LWAIL (on the pseudo-reward), by the TD3 baselines (true and sigmoid r
 from __future__ import annotations
 
 import copy
-import functools
 import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -15,7 +14,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from lwail import backprop
@@ -24,11 +22,6 @@ from lwail.io import write_with
 from lwail.nets import mlp
 
 ACTOR_KIND = "lwail-td3-actor"
-
-INPLACE_RELU = functools.partial(nn.ReLU, inplace=True)
-"""TD3's activation: a Linear's backward needs its input, not its output, so the ReLU may
-overwrite it. The same numbers, one allocation and pass fewer per layer (a gain within this
-machine's noise: 0.99x-1.02x the update's rate in `bench/kernels.py`)."""
 
 
 @dataclass(frozen=True)
@@ -70,46 +63,20 @@ class Actor(nn.Module):
         super().__init__()
         self.obs_dim, self.act_dim, self.max_action = obs_dim, act_dim, max_action
         self.hidden = tuple(hidden)
-        self.net = mlp(obs_dim, hidden, act_dim, INPLACE_RELU)
+        self.net = mlp(obs_dim, hidden, act_dim)
 
     def forward(self, obs: Tensor) -> Tensor:
         return self.max_action * torch.tanh(self.net(obs))
 
 
 class TwinCritic(nn.Module):
-    """Q1, Q2 over concat(s, a). (B, obs), (B, act) -> (B,), (B,)."""
+    """Q1 and Q2, each an MLP over concat(s, a) to a scalar; the update runs them as layers
+    (`TD3Update.layers`)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        self.q1 = mlp(obs_dim + act_dim, hidden, 1, INPLACE_RELU)
-        self.q2 = mlp(obs_dim + act_dim, hidden, 1, INPLACE_RELU)
-
-    def forward(self, obs: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
-        x = torch.cat([obs, actions], dim=-1)
-        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
-
-
-def td3_target(
-    critic_target: TwinCritic,
-    actor_target: Actor,
-    batch: Batch,
-    gamma: float,
-    policy_noise: float,
-    noise_clip: float,
-    noise: Tensor,
-) -> Tensor:
-    """r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))), eps ~ N(0, sigma).
-
-    `noise` is a standard normal draw shaped like the actions (drawn by the caller, with its
-    seed's generator); noise and its clip scale with the action bound, and the noisy action is
-    clipped to the bound.
-    """
-    with torch.no_grad():
-        next_action = smoothed_action(
-            actor_target(batch.next_obs), noise, policy_noise, noise_clip, actor_target.max_action
-        )
-        q1, q2 = critic_target(batch.next_obs, next_action)
-        return bootstrapped(batch.rewards, batch.terminated, gamma, q1, q2)
+        self.q1 = mlp(obs_dim + act_dim, hidden, 1)
+        self.q2 = mlp(obs_dim + act_dim, hidden, 1)
 
 
 def smoothed_action(
@@ -142,40 +109,84 @@ def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable
     return function if mode is None else torch.compile(function, mode=mode)
 
 
-class CompiledSteps:
-    """The update of a TD3 learner (`TD3`, or the stacked seeds' `lwail.stacked.StackedTD3`),
-    from its pieces: the losses' gradients, the optimizer steps and `update_targets`.
+class TD3Update:
+    """TD3's update of a learner whose networks are `layers()`: `TD3`, or K seeds stacked
+    (`lwail.stacked.StackedTD3`), whose batches are (K, B, ...) and whose losses are (K,).
 
-    The gradients come from the learner's hand-written `critic_gradients` and `actor_gradients`
-    (`lwail.backprop`), or, with `hand_gradients=False` or a `compile_mode`, from autograd on
-    its `critic_loss` and `actor_loss`; the pieces are bound once, under torch.compile or as
-    they are."""
+    The gradients are written out (`critic_gradients`, `actor_gradients`, `lwail.backprop`),
+    or, with `hand_gradients=False` or a `compile_mode`, autograd's of `critic_loss` and
+    `actor_loss`; the pieces are bound once, under torch.compile or as they are."""
 
     config: TD3Config
     updates: int
-    actor: nn.Module
+    max_action: float
     critic_optimizer: torch.optim.Optimizer
     actor_optimizer: torch.optim.Optimizer
-    critic_loss: Callable[[Batch, Tensor], tuple[Tensor, Tensor]]
-    actor_loss: Callable[[Tensor], Tensor]
-    target: Callable[[Batch, Tensor], Tensor]
-    update_targets: Callable[[], None]
-    max_action: float
 
     def layers(self) -> dict[str, backprop.Layers]:
-        """The "actor", "q1" and "q2" networks as `lwail.backprop` layers."""
+        """The networks as `lwail.backprop` layers: "actor", "q1", "q2", and their targets
+        "actor_target", "q1_target", "q2_target"."""
         raise NotImplementedError
 
+    def policy(self, net: str, obs: Tensor) -> Tensor:
+        """max_action tanh(net(obs)): the actor's (or its target's) action."""
+        return self.max_action * torch.tanh(backprop.forward(self.layers()[net], obs)[0])
+
+    def q(self, net: str, x: Tensor) -> Tensor:
+        """A critic's (or its target's) values of (..., B, obs + act) inputs, (..., B)."""
+        return backprop.forward(self.layers()[net], x)[0].squeeze(-1)
+
+    def target(self, batch: Batch, noise: Tensor) -> Tensor:
+        """r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))), eps ~ N(0, sigma).
+
+        `noise` is a standard normal draw shaped like the actions (drawn by the caller, with
+        its seed's generator); noise and its clip scale with the action bound, and the noisy
+        action is clipped to the bound.
+        """
+        c = self.config
+        with torch.no_grad():
+            next_action = smoothed_action(
+                self.policy("actor_target", batch.next_obs),
+                noise,
+                c.policy_noise,
+                c.noise_clip,
+                self.max_action,
+            )
+            x_next = torch.cat([batch.next_obs, next_action], -1)
+            next_q1, next_q2 = self.q("q1_target", x_next), self.q("q2_target", x_next)
+            return bootstrapped(batch.rewards, batch.terminated, c.gamma, next_q1, next_q2)
+
+    def critic_loss(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """Both critics' mean squared TD errors against the target, and Q1's mean (a stat)."""
+        target = self.target(batch, noise)
+        x = torch.cat([batch.obs, batch.actions], -1)
+        q1, q2 = self.q("q1", x), self.q("q2", x)
+        losses = (q1 - target).square().mean(-1) + (q2 - target).square().mean(-1)
+        return losses, q1.detach().mean(-1)
+
+    def actor_loss(self, obs: Tensor) -> Tensor:
+        """-Q1(s, pi(s)), averaged over the batch: the deterministic policy gradient's loss."""
+        return -self.q("q1", torch.cat([obs, self.policy("actor", obs)], -1)).mean(-1)
+
     def critic_gradients(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
-        """`critic_loss` and its gradients, written out (`lwail.backprop`)."""
+        """`critic_loss`, its gradients written out (`lwail.backprop`)."""
         layers = self.layers()
         x = torch.cat([batch.obs, batch.actions], -1)
         return backprop.critic_gradients(layers["q1"], layers["q2"], x, self.target(batch, noise))
 
     def actor_gradients(self, obs: Tensor) -> Tensor:
-        """`actor_loss` and the actor's gradients, written out (`lwail.backprop`)."""
+        """`actor_loss`, the actor's gradients written out (`lwail.backprop`)."""
         layers = self.layers()
         return backprop.actor_gradients(layers["actor"], layers["q1"], obs, self.max_action)
+
+    def update_targets(self) -> None:
+        """Polyak averaging of the target networks toward the online ones."""
+        layers = self.layers()
+        nets = ("actor", "q1", "q2")
+        online = [t for net in nets for pair in layers[net] for t in pair]
+        targets = [t for net in nets for pair in layers[f"{net}_target"] for t in pair]
+        with torch.no_grad():
+            torch._foreach_lerp_(targets, online, self.config.tau)
 
     def compile_steps(self, mode: CompileMode | None, hand_gradients: bool) -> None:
         self.compile_mode = mode
@@ -202,7 +213,7 @@ class CompiledSteps:
         actor_loss = self._actor_loss(obs)
         self.actor_optimizer.zero_grad(set_to_none=True)
         # The critics are fixed in this step: only the actor's gradients are computed.
-        actor_loss.sum().backward(inputs=list(self.actor.parameters()))
+        actor_loss.sum().backward(inputs=[t for pair in self.layers()["actor"] for t in pair])
         return actor_loss.detach()
 
     def gradient_steps(self, batch: Batch, noise: Tensor) -> dict[str, Tensor]:
@@ -224,7 +235,7 @@ class CompiledSteps:
         return stats
 
 
-class TD3(CompiledSteps):
+class TD3(TD3Update):
     """Networks, targets, optimizers and the update counter that times the policy delay."""
 
     def __init__(
@@ -260,6 +271,9 @@ class TD3(CompiledSteps):
                 ("actor", self.actor.net),
                 ("q1", self.critic.q1),
                 ("q2", self.critic.q2),
+                ("actor_target", self.actor_target.net),
+                ("q1_target", self.critic_target.q1),
+                ("q2_target", self.critic_target.q2),
             )
         }
         self.compile_steps(compile_mode, hand_gradients)
@@ -271,40 +285,6 @@ class TD3(CompiledSteps):
 
     def layers(self) -> dict[str, backprop.Layers]:
         return self._layers
-
-    def target(self, batch: Batch, noise: Tensor) -> Tensor:
-        """The TD3 target of `batch` (`td3_target`), with this standard normal target noise."""
-        c = self.config
-        return td3_target(
-            self.critic_target,
-            self.actor_target,
-            batch,
-            c.gamma,
-            c.policy_noise,
-            c.noise_clip,
-            noise,
-        )
-
-    def critic_loss(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
-        """Both critics' squared TD errors against the TD3 target, and Q1's mean (a stat)."""
-        target = self.target(batch, noise)
-        q1, q2 = self.critic(batch.obs, batch.actions)
-        return F.mse_loss(q1, target) + F.mse_loss(q2, target), q1.detach().mean()
-
-    def actor_loss(self, obs: Tensor) -> Tensor:
-        """-Q1(s, pi(s)), averaged: the deterministic policy gradient's loss."""
-        return -self.critic.q1(torch.cat([obs, self.actor(obs)], -1)).mean()
-
-    def update_targets(self) -> None:
-        """Polyak averaging of both target networks toward the online ones."""
-        with torch.no_grad():
-            for net, target_net in (
-                (self.critic, self.critic_target),
-                (self.actor, self.actor_target),
-            ):
-                torch._foreach_lerp_(
-                    list(target_net.parameters()), list(net.parameters()), self.config.tau
-                )
 
     def update(self, batch: Batch) -> dict[str, Tensor]:
         """One TD3 update on `batch` (`gradient_steps`); its target noise drawn here, with the

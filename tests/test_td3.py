@@ -3,12 +3,14 @@ stacked seeds."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import torch
 from torch import nn
 
 from lwail.stacked import StackedTD3
-from lwail.td3 import TD3, Batch, CompileMode, TD3Config, td3_target
+from lwail.td3 import TD3, Batch, CompileMode, TD3Config
 
 
 def batch(seed: int, n: int = 64) -> Batch:
@@ -45,13 +47,38 @@ def agent(
 
 def test_target_does_not_bootstrap_past_terminals_and_clips_the_noisy_action():
     td3 = agent(fused=False)
+    td3.config = dataclasses.replace(td3.config, policy_noise=1e6, noise_clip=1e6)
     b = batch(0)
     noise = torch.randn(b.actions.shape)
-    target = td3_target(td3.critic_target, td3.actor_target, b, 0.99, 1e6, 1e6, noise)
+    target = td3.target(b, noise)
     done = b.terminated == 1
     torch.testing.assert_close(target[done], b.rewards[done])
     # with huge noise the clipped action sits on the bound: Q'(s', +-2) for every dimension
     assert torch.all(target[~done] != b.rewards[~done])
+
+
+def test_losses_are_td3s_written_with_the_modules():
+    td3, b = agent(), batch(0)
+    for step in range(4):  # targets and online networks apart
+        td3.update(batch(10 + step))
+    noise = torch.randn(b.actions.shape)
+    bound, c = 2.0, td3.config
+    with torch.no_grad():
+        smoothing = (noise * c.policy_noise * bound).clamp(
+            -c.noise_clip * bound, c.noise_clip * bound
+        )
+        next_action = (td3.actor_target(b.next_obs) + smoothing).clamp(-bound, bound)
+        x_next = torch.cat([b.next_obs, next_action], -1)
+        next_q = torch.min(td3.critic_target.q1(x_next), td3.critic_target.q2(x_next)).squeeze(-1)
+        y = b.rewards + c.gamma * (1 - b.terminated) * next_q
+        x = torch.cat([b.obs, b.actions], -1)
+        q1, q2 = td3.critic.q1(x).squeeze(-1), td3.critic.q2(x).squeeze(-1)
+        expected_critic = ((q1 - y) ** 2).mean() + ((q2 - y) ** 2).mean()
+        expected_actor = -td3.critic.q1(torch.cat([b.obs, td3.actor(b.obs)], -1)).mean()
+    loss, q_mean = td3.critic_loss(b, noise)
+    torch.testing.assert_close(loss, expected_critic)
+    torch.testing.assert_close(q_mean, q1.mean())
+    torch.testing.assert_close(td3.actor_loss(b.obs), expected_actor)
 
 
 def test_actor_and_targets_move_only_every_policy_delay_updates():
@@ -84,25 +111,6 @@ def test_fused_adam_matches_the_per_parameter_loop():
         fused.update(batch(step))
         plain.update(batch(step))
     assert_same_networks(fused, plain)
-
-
-def test_in_place_relu_gives_the_out_of_place_numbers_exactly():
-    # autograd's path: the hand-written one never calls the modules' ReLUs
-    in_place, plain = agent(hand_gradients=False), agent(hand_gradients=False)
-    for net in (plain.actor, plain.critic, plain.actor_target, plain.critic_target):
-        for layers in net.modules():
-            if isinstance(layers, nn.Sequential):
-                for i, layer in enumerate(layers):
-                    if isinstance(layer, nn.ReLU):
-                        assert layer.inplace  # what TD3 builds
-                        layers[i] = nn.ReLU()
-    for step in range(20):
-        got, expected = in_place.update(batch(step)), plain.update(batch(step))
-        assert all(torch.equal(got[key], value) for key, value in expected.items())
-    for p, q in zip(in_place.critic.parameters(), plain.critic.parameters(), strict=True):
-        assert torch.equal(p, q)
-    for p, q in zip(in_place.actor.parameters(), plain.actor.parameters(), strict=True):
-        assert torch.equal(p, q)
 
 
 @pytest.mark.parametrize(
