@@ -14,10 +14,12 @@
 - `icvf`: ICVF pretraining (`train_icvf`: goal sampling from a random Hopper dataset, then the
   update), beside `icvf-bare`, the same update on one pre-sampled batch: its ceiling.
 
-Only ratios within one run mean anything: absolute rates drift 2x with machine load.
+Only ratios within one run mean anything: absolute rates drift 2x with machine load. The bare
+loop, SB3 and LWAIL are measured in turn `--rounds` times and each of their ratios is the median
+of the rounds' ratios.
 
 Usage: python bench/throughput.py [--device cpu|cuda] [--threads 1] [--steps 4000] [--seeds 5]
-       [--peer-steps N] [--icvf-steps 500] [--out bench/results]
+       [--rounds 3] [--peer-steps N] [--icvf-steps 500] [--out bench/results]
 On a GPU machine: `bench/gpu.sh` (the wheels it needs: `bench/gpu_wheels.sh`).
 """
 
@@ -27,6 +29,7 @@ import argparse
 import copy
 import os
 import platform
+import statistics
 import sys
 import tempfile
 import time
@@ -212,6 +215,10 @@ def reduced_precision_rates(
     return {"lwail": loop["steps_per_s"], "sb3": sb3_td3(steps, device, precision)["steps_per_s"]}
 
 
+def per_round(ratios: list[float]) -> str:
+    return "(" + ", ".join(f"{x:.2f}" for x in ratios) + ")"
+
+
 def synchronize(device: str) -> None:
     """Wait for the GPU's queued kernels, so that a clock reading counts them."""
     if device == "cuda":
@@ -264,6 +271,11 @@ def main() -> int:
         action="store_true",
         help="skip LWAIL and SB3 at reduced matmul precision (saves two warm-ups)",
     )
+    parser.add_argument(
+        "--rounds",
+        type=int,
+        help="rounds of the bare loop, SB3 and LWAIL in turn (default: 3 on CPU, 1 on a GPU)",
+    )
     parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -279,6 +291,7 @@ def main() -> int:
         log.append(text)
 
     peer_steps = args.peer_steps or (args.steps // 10 if gpu else args.steps)
+    args.rounds = args.rounds or (1 if gpu else 3)
     # what a paper run does on this device (compile="auto"), and the other way, for the record
     usual, other = ("on", "off") if gpu else ("off", "on")
     # the reduced float32 matmul precision this device has: TF32 on a GPU, bfloat16 on CPU
@@ -290,14 +303,28 @@ def main() -> int:
             f"bench on {device}: {args.steps} measured steps ({peer_steps} for the peers), "
             f"{args.threads} thread(s)",
         )
-        # the ceiling is measured before and after the loops and averaged, so that a change
-        # of machine load during the run biases the ratios less
-        before = bare_updates(peer_steps, device=device)["updates_per_s"]
-        say(f"bare TD3 update loop: {before:.1f} updates/s")
-        sb3 = sb3_td3(peer_steps, device)
-        say(f"SB3 TD3:              {sb3['steps_per_s']:.1f} env steps/s")
-        lwail = lwail_loop(args.steps, Path(tmp), compile=usual, device=device)
-        say(f"LWAIL loop:           {lwail['steps_per_s']:.1f} env steps/s")
+        # The bare loop, SB3 and LWAIL are measured in turn, `--rounds` times, and each ratio
+        # is the median of the rounds' ratios: a change of machine load during the run (they
+        # drift by 10-15% over minutes here) then biases them less.
+        rounds: list[dict[str, Any]] = []
+        for r in range(1, args.rounds + 1):
+            bare_r = bare_updates(peer_steps, device=device)["updates_per_s"]
+            say(f"round {r}: bare TD3 update loop: {bare_r:.1f} updates/s")
+            sb3_r = sb3_td3(peer_steps, device)["steps_per_s"]
+            say(f"round {r}: SB3 TD3:              {sb3_r:.1f} env steps/s")
+            lwail_r = lwail_loop(args.steps, Path(tmp), compile=usual, device=device)
+            say(f"round {r}: LWAIL loop:           {lwail_r['steps_per_s']:.1f} env steps/s")
+            rounds.append({"bare": bare_r, "sb3": sb3_r, "lwail": lwail_r})
+        lwail_rates = [r["lwail"]["steps_per_s"] for r in rounds]
+        # the round whose LWAIL rate is the median gives the section times
+        lwail = sorted((r["lwail"] for r in rounds), key=lambda x: x["steps_per_s"])[
+            len(rounds) // 2
+        ]
+        lwail_rate = statistics.median(lwail_rates)
+        sb3_rate = statistics.median(r["sb3"] for r in rounds)
+        bare_rate = statistics.median(r["bare"] for r in rounds)
+        over_sb3 = [r["lwail"]["steps_per_s"] / r["sb3"] for r in rounds]
+        over_bare = [r["lwail"]["steps_per_s"] / r["bare"] for r in rounds]
         lwail_other = lwail_loop(peer_steps, Path(tmp), compile=other, device=device)
         say(
             f"LWAIL loop, compile={other}: {lwail_other['steps_per_s']:.1f} env steps/s",
@@ -314,9 +341,6 @@ def main() -> int:
             f"LWAIL, {args.seeds} seeds in one process: {batched['steps_per_s']:.1f} env steps/s "
             "summed over the seeds",
         )
-        after = bare_updates(peer_steps, device=device)["updates_per_s"]
-        say(f"bare TD3 update loop: {after:.1f} updates/s (again)")
-        bare = {"updates_per_s": (before + after) / 2, "before": before, "after": after}
         icvf = icvf_rates(args.icvf_steps, device)
         say(
             f"ICVF pretraining:     {icvf['icvf_steps_per_s']:.1f} steps/s "
@@ -328,21 +352,28 @@ def main() -> int:
         "measured_steps": args.steps,
         "peer_measured_steps": peer_steps,
         "lwail_compile": usual,
-        "lwail_steps_per_s": round(lwail["steps_per_s"], 1),
+        "rounds": [
+            {
+                "bare_updates_per_s": round(r["bare"], 1),
+                "sb3_td3_steps_per_s": round(r["sb3"], 1),
+                "lwail_steps_per_s": round(r["lwail"]["steps_per_s"], 1),
+            }
+            for r in rounds
+        ],
+        "lwail_steps_per_s": round(lwail_rate, 1),
         f"lwail_compile_{other}_steps_per_s": round(lwail_other["steps_per_s"], 1),
-        "sb3_td3_steps_per_s": round(sb3["steps_per_s"], 1),
-        "bare_updates_per_s": round(bare["updates_per_s"], 1),
-        "bare_updates_per_s_before_after": [round(before, 1), round(after, 1)],
-        "lwail_over_sb3": round(lwail["steps_per_s"] / sb3["steps_per_s"], 3),
-        "lwail_over_bare": round(lwail["steps_per_s"] / bare["updates_per_s"], 3),
-        f"lwail_compile_{other}_over_{usual}": round(
-            lwail_other["steps_per_s"] / lwail["steps_per_s"], 3
-        ),
+        "sb3_td3_steps_per_s": round(sb3_rate, 1),
+        "bare_updates_per_s": round(bare_rate, 1),
+        "lwail_over_sb3": round(statistics.median(over_sb3), 3),
+        "lwail_over_sb3_per_round": [round(x, 3) for x in over_sb3],
+        "lwail_over_bare": round(statistics.median(over_bare), 3),
+        "lwail_over_bare_per_round": [round(x, 3) for x in over_bare],
+        f"lwail_compile_{other}_over_{usual}": round(lwail_other["steps_per_s"] / lwail_rate, 3),
         "lwail_ms_per_step": lwail["ms_per_step"],
-        "lwail_minutes_per_1m_steps": round(1e6 / lwail["steps_per_s"] / 60, 1),
+        "lwail_minutes_per_1m_steps": round(1e6 / lwail_rate / 60, 1),
         "batched_seeds": args.seeds,
         "batched_steps_per_s_summed": round(batched["steps_per_s"], 1),
-        "batched_per_seed_over_separate": round(batched["steps_per_s"] / lwail["steps_per_s"], 3),
+        "batched_per_seed_over_separate": round(batched["steps_per_s"] / lwail_rate, 3),
         "icvf_steps_per_s": round(icvf["icvf_steps_per_s"], 1),
         "icvf_bare_steps_per_s": round(icvf["icvf_bare_steps_per_s"], 1),
         "icvf_over_bare": round(icvf["icvf_steps_per_s"] / icvf["icvf_bare_steps_per_s"], 3),
@@ -351,9 +382,12 @@ def main() -> int:
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
     lines = [
-        f"LWAIL / SB3 TD3: {result['lwail_over_sb3']:.2f}x" + ("" if gpu else " (target >= 1.2)"),
+        f"LWAIL / SB3 TD3: {result['lwail_over_sb3']:.2f}x"
+        + ("" if gpu else " (target >= 1.2)")
+        + f", median of {per_round(over_sb3)}",
         f"LWAIL / bare loop: {result['lwail_over_bare']:.2f}"
-        + ("" if gpu else " (target >= 0.85)"),
+        + ("" if gpu else " (target >= 0.85)")
+        + f", median of {per_round(over_bare)}",
         f"LWAIL compile={other} / compile={usual}: "
         f"{result[f'lwail_compile_{other}_over_{usual}']:.2f}",
         "LWAIL ms per step: "
@@ -368,8 +402,8 @@ def main() -> int:
             reduced_matmul_precision=reduced,
             lwail_reduced_steps_per_s=round(at_reduced["lwail"], 1),
             sb3_td3_reduced_steps_per_s=round(at_reduced["sb3"], 1),
-            lwail_reduced_over_lwail=round(at_reduced["lwail"] / lwail["steps_per_s"], 3),
-            lwail_reduced_over_sb3=round(at_reduced["lwail"] / sb3["steps_per_s"], 3),
+            lwail_reduced_over_lwail=round(at_reduced["lwail"] / lwail_rate, 3),
+            lwail_reduced_over_sb3=round(at_reduced["lwail"] / sb3_rate, 3),
             lwail_reduced_over_sb3_reduced=round(at_reduced["lwail"] / at_reduced["sb3"], 3),
         )
         lines.append(
