@@ -15,8 +15,8 @@
   update), beside `icvf-bare`, the same update on one pre-sampled batch: its ceiling.
 
 Only ratios within one run mean anything: absolute rates drift 2x with machine load. The bare
-loop, SB3 and LWAIL are measured in turn `--rounds` times and each of their ratios is the median
-of the rounds' ratios.
+loop, SB3, LWAIL and its batched seeds are measured in turn `--rounds` times and each of their
+ratios is the median of the rounds' ratios.
 
 Usage: python bench/throughput.py [--device cpu|cuda] [--threads 1] [--steps 4000] [--seeds 5]
        [--rounds 3] [--peer-steps N] [--icvf-steps 500] [--out bench/results]
@@ -303,9 +303,9 @@ def main() -> int:
             f"bench on {device}: {args.steps} measured steps ({peer_steps} for the peers), "
             f"{args.threads} thread(s)",
         )
-        # The bare loop, SB3 and LWAIL are measured in turn, `--rounds` times, and each ratio
-        # is the median of the rounds' ratios: a change of machine load during the run (they
-        # drift by 10-15% over minutes here) then biases them less.
+        # The bare loop, SB3, LWAIL and LWAIL's batched seeds are measured in turn, `--rounds`
+        # times, and each ratio is the median of the rounds' ratios: a change of machine load
+        # during the run (they drift by 10-15% over minutes here) then biases them less.
         rounds: list[dict[str, Any]] = []
         for r in range(1, args.rounds + 1):
             bare_r = bare_updates(peer_steps, device=device)["updates_per_s"]
@@ -314,7 +314,14 @@ def main() -> int:
             say(f"round {r}: SB3 TD3:              {sb3_r:.1f} env steps/s")
             lwail_r = lwail_loop(args.steps, Path(tmp), compile=usual, device=device)
             say(f"round {r}: LWAIL loop:           {lwail_r['steps_per_s']:.1f} env steps/s")
-            rounds.append({"bare": bare_r, "sb3": sb3_r, "lwail": lwail_r})
+            batched_r = lwail_loop(
+                args.steps // args.seeds, Path(tmp), seeds=args.seeds, compile=usual, device=device
+            )["steps_per_s"]
+            say(
+                f"round {r}: LWAIL, {args.seeds} seeds in one process: {batched_r:.1f} env "
+                "steps/s summed over the seeds"
+            )
+            rounds.append({"bare": bare_r, "sb3": sb3_r, "lwail": lwail_r, "batched": batched_r})
         lwail_rates = [r["lwail"]["steps_per_s"] for r in rounds]
         # the round whose LWAIL rate is the median gives the section times
         lwail = sorted((r["lwail"] for r in rounds), key=lambda x: x["steps_per_s"])[
@@ -325,6 +332,8 @@ def main() -> int:
         bare_rate = statistics.median(r["bare"] for r in rounds)
         over_sb3 = [r["lwail"]["steps_per_s"] / r["sb3"] for r in rounds]
         over_bare = [r["lwail"]["steps_per_s"] / r["bare"] for r in rounds]
+        batched_rate = statistics.median(r["batched"] for r in rounds)
+        batched_over_separate = [r["batched"] / r["lwail"]["steps_per_s"] for r in rounds]
         lwail_other = lwail_loop(peer_steps, Path(tmp), compile=other, device=device)
         say(
             f"LWAIL loop, compile={other}: {lwail_other['steps_per_s']:.1f} env steps/s",
@@ -334,13 +343,6 @@ def main() -> int:
             at_reduced = reduced_precision_rates(peer_steps, Path(tmp), usual, device, reduced)
             say(f"LWAIL loop, matmul_precision={reduced}: {at_reduced['lwail']:.1f} env steps/s")
             say(f"SB3 TD3, matmul_precision={reduced}: {at_reduced['sb3']:.1f} env steps/s")
-        batched = lwail_loop(
-            args.steps // args.seeds, Path(tmp), seeds=args.seeds, compile=usual, device=device
-        )
-        say(
-            f"LWAIL, {args.seeds} seeds in one process: {batched['steps_per_s']:.1f} env steps/s "
-            "summed over the seeds",
-        )
         icvf = icvf_rates(args.icvf_steps, device)
         say(
             f"ICVF pretraining:     {icvf['icvf_steps_per_s']:.1f} steps/s "
@@ -357,6 +359,7 @@ def main() -> int:
                 "bare_updates_per_s": round(r["bare"], 1),
                 "sb3_td3_steps_per_s": round(r["sb3"], 1),
                 "lwail_steps_per_s": round(r["lwail"]["steps_per_s"], 1),
+                "batched_steps_per_s_summed": round(r["batched"], 1),
             }
             for r in rounds
         ],
@@ -372,8 +375,9 @@ def main() -> int:
         "lwail_ms_per_step": lwail["ms_per_step"],
         "lwail_minutes_per_1m_steps": round(1e6 / lwail_rate / 60, 1),
         "batched_seeds": args.seeds,
-        "batched_steps_per_s_summed": round(batched["steps_per_s"], 1),
-        "batched_per_seed_over_separate": round(batched["steps_per_s"] / lwail_rate, 3),
+        "batched_steps_per_s_summed": round(batched_rate, 1),
+        "batched_per_seed_over_separate": round(statistics.median(batched_over_separate), 3),
+        "batched_per_seed_over_separate_per_round": [round(x, 3) for x in batched_over_separate],
         "icvf_steps_per_s": round(icvf["icvf_steps_per_s"], 1),
         "icvf_bare_steps_per_s": round(icvf["icvf_bare_steps_per_s"], 1),
         "icvf_over_bare": round(icvf["icvf_steps_per_s"] / icvf["icvf_bare_steps_per_s"], 3),
@@ -393,7 +397,8 @@ def main() -> int:
         "LWAIL ms per step: "
         + ", ".join(f"{k} {v:.2f}" for k, v in sorted(lwail["ms_per_step"].items())),
         f"LWAIL, {args.seeds} seeds batched / separate runs, per seed: "
-        f"{result['batched_per_seed_over_separate']:.2f} (target >= 1)",
+        f"{result['batched_per_seed_over_separate']:.2f} (target >= 1), median of "
+        f"{per_round(batched_over_separate)}",
         f"ICVF / its bare update: {result['icvf_over_bare']:.2f} "
         f"({result['icvf_steps_per_s']:.1f} vs {result['icvf_bare_steps_per_s']:.1f} steps/s)",
     ]
