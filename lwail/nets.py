@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from itertools import pairwise
 
 from torch import nn
@@ -12,7 +12,7 @@ def mlp(
     in_dim: int,
     hidden: Sequence[int],
     out_dim: int | None,
-    activation: Callable[[], nn.Module] = nn.ReLU,
+    activation: type[nn.Module] = nn.ReLU,
     activate_final: bool = False,
 ) -> nn.Sequential:
     """Linear-act-...-Linear. With `out_dim=None` the last hidden layer is the output.

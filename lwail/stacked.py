@@ -20,7 +20,6 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from lwail import backprop
 from lwail.td3 import TD3, Actor, Batch, TD3Config, TD3Update
 
 
@@ -74,6 +73,15 @@ class StackedTD3(TD3Update):
         critic = [*self.q1.parameters(), *self.q2.parameters()]
         self.critic_optimizer = torch.optim.Adam(critic, c.critic_lr, fused=fused)
         self.updates = 0
+        nets = {
+            "actor": self.actor,
+            "q1": self.q1,
+            "q2": self.q2,
+            "actor_target": self.actor_target,
+            "q1_target": self.q1_target,
+            "q2_target": self.q2_target,
+        }
+        self.layers = {name: net.layers() for name, net in nets.items()}
         self.compile_steps(first.compile_mode, first.hand_gradients)
 
     def __len__(self) -> int:
@@ -97,17 +105,6 @@ class StackedTD3(TD3Update):
                 layer.weight.copy_(weight[k])
                 layer.bias.copy_(bias[k])
         return actor
-
-    def layers(self) -> dict[str, backprop.Layers]:
-        nets = {
-            "actor": self.actor,
-            "q1": self.q1,
-            "q2": self.q2,
-            "actor_target": self.actor_target,
-            "q1_target": self.q1_target,
-            "q2_target": self.q2_target,
-        }
-        return {name: net.layers() for name, net in nets.items()}
 
     def update(self, batches: Sequence[Batch]) -> list[dict[str, Tensor]]:
         """One TD3 update of every seed, seed k on `batches[k]` with its own target noise;

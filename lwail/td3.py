@@ -110,7 +110,7 @@ def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable
 
 
 class TD3Update:
-    """TD3's update of a learner whose networks are `layers()`: `TD3`, or K seeds stacked
+    """TD3's update of a learner whose networks are `layers`: `TD3`, or K seeds stacked
     (`lwail.stacked.StackedTD3`), whose batches are (K, B, ...) and whose losses are (K,).
 
     The gradients are written out (`critic_gradients`, `actor_gradients`, `lwail.backprop`),
@@ -122,19 +122,17 @@ class TD3Update:
     max_action: float
     critic_optimizer: torch.optim.Optimizer
     actor_optimizer: torch.optim.Optimizer
-
-    def layers(self) -> dict[str, backprop.Layers]:
-        """The networks as `lwail.backprop` layers: "actor", "q1", "q2", and their targets
-        "actor_target", "q1_target", "q2_target"."""
-        raise NotImplementedError
+    layers: dict[str, backprop.Layers]
+    """The networks as `lwail.backprop` layers, set once by the learner: "actor", "q1", "q2",
+    and their targets "actor_target", "q1_target", "q2_target"."""
 
     def policy(self, net: str, obs: Tensor) -> Tensor:
         """max_action tanh(net(obs)): the actor's (or its target's) action."""
-        return self.max_action * torch.tanh(backprop.forward(self.layers()[net], obs)[0])
+        return self.max_action * torch.tanh(backprop.forward(self.layers[net], obs)[0])
 
     def q(self, net: str, x: Tensor) -> Tensor:
         """A critic's (or its target's) values of (..., B, obs + act) inputs, (..., B)."""
-        return backprop.forward(self.layers()[net], x)[0].squeeze(-1)
+        return backprop.forward(self.layers[net], x)[0].squeeze(-1)
 
     def target(self, batch: Batch, noise: Tensor) -> Tensor:
         """r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))), eps ~ N(0, sigma).
@@ -170,21 +168,21 @@ class TD3Update:
 
     def critic_gradients(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
         """`critic_loss`, its gradients written out (`lwail.backprop`)."""
-        layers = self.layers()
         x = torch.cat([batch.obs, batch.actions], -1)
-        return backprop.critic_gradients(layers["q1"], layers["q2"], x, self.target(batch, noise))
+        target = self.target(batch, noise)
+        return backprop.critic_gradients(self.layers["q1"], self.layers["q2"], x, target)
 
     def actor_gradients(self, obs: Tensor) -> Tensor:
         """`actor_loss`, the actor's gradients written out (`lwail.backprop`)."""
-        layers = self.layers()
-        return backprop.actor_gradients(layers["actor"], layers["q1"], obs, self.max_action)
+        return backprop.actor_gradients(
+            self.layers["actor"], self.layers["q1"], obs, self.max_action
+        )
 
     def update_targets(self) -> None:
         """Polyak averaging of the target networks toward the online ones."""
-        layers = self.layers()
         nets = ("actor", "q1", "q2")
-        online = [t for net in nets for pair in layers[net] for t in pair]
-        targets = [t for net in nets for pair in layers[f"{net}_target"] for t in pair]
+        online = [t for net in nets for pair in self.layers[net] for t in pair]
+        targets = [t for net in nets for pair in self.layers[f"{net}_target"] for t in pair]
         with torch.no_grad():
             torch._foreach_lerp_(targets, online, self.config.tau)
 
@@ -213,7 +211,7 @@ class TD3Update:
         actor_loss = self._actor_loss(obs)
         self.actor_optimizer.zero_grad(set_to_none=True)
         # The critics are fixed in this step: only the actor's gradients are computed.
-        actor_loss.sum().backward(inputs=[t for pair in self.layers()["actor"] for t in pair])
+        actor_loss.sum().backward(inputs=[t for pair in self.layers["actor"] for t in pair])
         return actor_loss.detach()
 
     def gradient_steps(self, batch: Batch, noise: Tensor) -> dict[str, Tensor]:
@@ -265,7 +263,7 @@ class TD3(TD3Update):
         self.critic_optimizer = adam(self.critic.parameters(), config.critic_lr, fused)
         self.updates = 0
         self.max_action = max_action
-        self._layers = {
+        self.layers = {
             name: backprop.linear_layers(net)
             for name, net in (
                 ("actor", self.actor.net),
@@ -282,9 +280,6 @@ class TD3(TD3Update):
         """The deterministic action for (B, obs) or (obs,) observations."""
         with torch.no_grad():
             return self.actor(obs)
-
-    def layers(self) -> dict[str, backprop.Layers]:
-        return self._layers
 
     def update(self, batch: Batch) -> dict[str, Tensor]:
         """One TD3 update on `batch` (`gradient_steps`); its target noise drawn here, with the
