@@ -8,7 +8,8 @@
   practical ceiling of this machine.
 - `lwail --seeds`: the same loop training `--seeds` seeds in one process (stacked TD3
   updates), per seed beside the separate loop above.
-- `lwail`, compiled the other way: `compile=on` on CPU (opt-in there), `off` on a GPU.
+- `lwail`, compiled the other way: `compile=off` (the eager update), or `on` with
+  `--compile off`.
 - `lwail` and `sb3-td3` at reduced float32 matmul precision (opt-in `matmul_precision`):
   'medium' on CPU (bfloat16 products), 'high' on a GPU (TF32).
 - `icvf`: ICVF pretraining (`train_icvf`: goal sampling from a random Hopper dataset, then the
@@ -19,7 +20,7 @@ loop, SB3, LWAIL and its batched seeds are measured in turn `--rounds` times and
 ratios is the median of the rounds' ratios.
 
 Usage: python bench/throughput.py [--device cpu|cuda] [--threads 1] [--steps 4000] [--seeds 5]
-       [--rounds 3] [--peer-steps N] [--icvf-steps 500] [--out bench/results]
+       [--rounds 3] [--peer-steps N] [--icvf-steps 500] [--compile on|off] [--out bench/results]
 On a GPU machine: `bench/gpu.sh` (the wheels it needs: `bench/gpu_wheels.sh`).
 """
 
@@ -63,12 +64,13 @@ def lwail_loop(
     compile: str = "off",
     device: str = "cpu",
     matmul_precision: str = "highest",
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times;
     with `seeds` > 1, that many seeds in one process (`train_off_policy_seeds`), whose rate is
     env steps per second summed over the seeds. `compile`: the config's field ('off' is what a
     paper run on CPU does, 'on' what one on a GPU does). On a GPU the section times are those
-    of the launches, not of the kernels."""
+    of the launches, not of the kernels. `overrides`: more config fields (dotted names)."""
     from lwail.data.random import random_dataset
 
     task = get_task("hopper")
@@ -94,7 +96,7 @@ def lwail_loop(
             matmul_precision=matmul_precision,
             # The critic's pretraining (2500 full-batch steps) ends before the timed window and
             # its length changes no timed work; shortened, the bench ends sooner.
-            **{"critic.pretrain_steps": 100},
+            **{"critic.pretrain_steps": 100, **(overrides or {})},
         )
         for seed in range(seeds)
     ]
@@ -276,6 +278,13 @@ def main() -> int:
         type=int,
         help="rounds of the bare loop, SB3 and LWAIL in turn (default: 3 on CPU, 1 on a GPU)",
     )
+    parser.add_argument(
+        "--compile",
+        choices=["on", "off"],
+        default="on",
+        help="torch.compile of LWAIL's update in its loops (default: on, what a paper run does "
+        "under compile=auto); one more loop runs the other way",
+    )
     parser.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -292,8 +301,9 @@ def main() -> int:
 
     peer_steps = args.peer_steps or (args.steps // 10 if gpu else args.steps)
     args.rounds = args.rounds or (1 if gpu else 3)
-    # what a paper run does on this device (compile="auto"), and the other way, for the record
-    usual, other = ("on", "off") if gpu else ("off", "on")
+    # what a paper run does (compile="auto"), unless told, and the other way, for the record
+    usual = args.compile
+    other = "off" if usual == "on" else "on"
     # the reduced float32 matmul precision this device has: TF32 on a GPU, bfloat16 on CPU
     reduced = "high" if gpu else "medium"
     with tempfile.TemporaryDirectory() as tmp:
@@ -334,10 +344,14 @@ def main() -> int:
         over_bare = [r["lwail"]["steps_per_s"] / r["bare"] for r in rounds]
         batched_rate = statistics.median(r["batched"] for r in rounds)
         batched_over_separate = [r["batched"] / r["lwail"]["steps_per_s"] for r in rounds]
-        lwail_other = lwail_loop(peer_steps, Path(tmp), compile=other, device=device)
-        say(
-            f"LWAIL loop, compile={other}: {lwail_other['steps_per_s']:.1f} env steps/s",
-        )
+        try:
+            other_rate = lwail_loop(peer_steps, Path(tmp), compile=other, device=device)[
+                "steps_per_s"
+            ]
+            say(f"LWAIL loop, compile={other}: {other_rate:.1f} env steps/s")
+        except Exception as error:  # a side measurement (gpu.sh's fallback): keep the rest
+            other_rate = float("nan")
+            say(f"LWAIL loop, compile={other}: failed: {type(error).__name__}: {error}")
         at_reduced: dict[str, float] = {}
         if not args.skip_reduced:
             at_reduced = reduced_precision_rates(peer_steps, Path(tmp), usual, device, reduced)
@@ -364,14 +378,14 @@ def main() -> int:
             for r in rounds
         ],
         "lwail_steps_per_s": round(lwail_rate, 1),
-        f"lwail_compile_{other}_steps_per_s": round(lwail_other["steps_per_s"], 1),
+        f"lwail_compile_{other}_steps_per_s": round(other_rate, 1),
         "sb3_td3_steps_per_s": round(sb3_rate, 1),
         "bare_updates_per_s": round(bare_rate, 1),
         "lwail_over_sb3": round(statistics.median(over_sb3), 3),
         "lwail_over_sb3_per_round": [round(x, 3) for x in over_sb3],
         "lwail_over_bare": round(statistics.median(over_bare), 3),
         "lwail_over_bare_per_round": [round(x, 3) for x in over_bare],
-        f"lwail_compile_{other}_over_{usual}": round(lwail_other["steps_per_s"] / lwail_rate, 3),
+        f"lwail_compile_{other}_over_{usual}": round(other_rate / lwail_rate, 3),
         "lwail_ms_per_step": lwail["ms_per_step"],
         "lwail_minutes_per_1m_steps": round(1e6 / lwail_rate / 60, 1),
         "batched_seeds": args.seeds,

@@ -1,12 +1,12 @@
-"""TD3's gradients written out for its ReLU MLPs: the eager update's default (`lwail.td3`).
+"""TD3's gradients written out for its ReLU MLPs: the update's default (`lwail.td3`).
 
 Why by hand: on CPU a TD3 update of 256-wide networks is a dozen matmuls near the core's float32
 peak, and autograd's work around them (graph nodes, gradient accumulation, a fresh buffer per
 intermediate) is a large part of the rest. Written out, the backward pass is the same matmuls
 and ReLU masks and gives the same numbers to float rounding (tests compare them with
 autograd's), with less around them: the update is 1.09x autograd's (`bench/kernels.py`, its
-"TD3 update" line). A compiled update (`compile_mode`) differentiates the autograd losses
-instead.
+"TD3 update" line). Being tensor code without autograd, each gradient function compiles to one
+graph (`compile_mode`): on a GPU, one CUDA-graph replay.
 
 A network is its `Layers`: (weight, bias) pairs as `nn.Linear` holds them, (out, in) and (out,),
 or stacked over K seeds (`lwail.stacked`), (K, out, in) and (K, out), with ReLU between layers.

@@ -23,8 +23,8 @@ from lwail.td3 import TD3Config
 Scale = Literal["paper", "quick", "demo", "smoke"]
 
 COMPILE_MIN_UPDATES = 50_000
-"""`compile="auto"` compiles GPU runs of TD3 learners that make at least this many updates:
-compiling takes 10-60 s, repaid by the kernel launches it saves."""
+"""`compile="auto"` compiles the runs of TD3 learners that make at least this many updates:
+compiling takes 10-60 s, repaid by the faster update (`make bench`)."""
 
 
 @dataclass(frozen=True)
@@ -77,8 +77,8 @@ class OffPolicyConfig(RunConfig):
     """TD3 updates (one per env step) begin once this many transitions are in; for LWAIL the
     critic pretrains on exactly these random-action transitions."""
     compile: Literal["auto", "on", "off"] = "auto"
-    """torch.compile of the TD3 update (`lwail.trainer.compile_mode`): 'auto' compiles GPU runs
-    of at least COMPILE_MIN_UPDATES updates, where its start-up is repaid."""
+    """torch.compile of the TD3 update (`lwail.trainer.compile_mode`): 'auto' compiles runs of
+    at least COMPILE_MIN_UPDATES updates, where its start-up is repaid."""
     matmul_precision: Literal["highest", "high", "medium"] = "highest"
     """float32 matmuls of the loop (torch.set_float32_matmul_precision): 'highest' is full
     float32, the paper's; 'high' uses TF32 on GPUs that have it; 'medium' also rounds the

@@ -105,8 +105,12 @@ replayed as CUDA graphs; GPU)."""
 
 
 def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable[..., Any]:
-    """`function` under torch.compile in `mode`, or as it is when `mode` is None."""
-    return function if mode is None else torch.compile(function, mode=mode)
+    """`function` under torch.compile in `mode`, or as it is when `mode` is None. Shapes are
+    static (`dynamic=False`): a run's never change, and the two optimizers share `Adam.step`, so
+    compiling it for the second one would otherwise make its sizes and learning rate symbolic
+    (torch 2.11, the GPU image's, did so), with a guard that turns the rate into a tensor and
+    reads it back on every call."""
+    return function if mode is None else torch.compile(function, mode=mode, dynamic=False)
 
 
 class TD3Update:
@@ -114,8 +118,8 @@ class TD3Update:
     (`lwail.stacked.StackedTD3`), whose batches are (K, B, ...) and whose losses are (K,).
 
     The gradients are written out (`critic_gradients`, `actor_gradients`, `lwail.backprop`),
-    or, with `hand_gradients=False` or a `compile_mode`, autograd's of `critic_loss` and
-    `actor_loss`; the pieces are bound once, under torch.compile or as they are."""
+    or, with `hand_gradients=False`, autograd's of `critic_loss` and `actor_loss`; either is
+    bound once, under torch.compile (`compile_mode`) or as it is."""
 
     config: TD3Config
     updates: int
@@ -187,19 +191,20 @@ class TD3Update:
             torch._foreach_lerp_(targets, online, self.config.tau)
 
     def compile_steps(self, mode: CompileMode | None, hand_gradients: bool) -> None:
-        self.compile_mode = mode
-        self.hand_gradients = hand_gradients and mode is None
-        if self.hand_gradients:
-            self._critic_gradients = self.critic_gradients
-            self._actor_gradients = self.actor_gradients
+        """Bind the gradient functions, hand-written or autograd's, under torch.compile in
+        `mode` or as they are. The optimizer steps and the target update stay eager: each is
+        one multi-tensor kernel already (fused Adam, `_foreach_lerp_`), and dynamo cannot trace
+        fused Adam (it would break the graph there and run it eagerly anyway)."""
+        self.compile_mode, self.hand_gradients = mode, hand_gradients
+        if hand_gradients:
+            # pure tensor code, no autograd: each compiles to one graph
+            self._critic_gradients = compiled(self.critic_gradients, mode)
+            self._actor_gradients = compiled(self.actor_gradients, mode)
         else:
             self._critic_loss = compiled(self.critic_loss, mode)
             self._actor_loss = compiled(self.actor_loss, mode)
             self._critic_gradients = self._autograd_critic_gradients
             self._actor_gradients = self._autograd_actor_gradients
-        self._critic_optimizer_step = compiled(self.critic_optimizer.step, mode)
-        self._actor_optimizer_step = compiled(self.actor_optimizer.step, mode)
-        self._update_targets = compiled(self.update_targets, mode)
 
     def _autograd_critic_gradients(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
         critic_loss, q = self._critic_loss(batch, noise)
@@ -220,17 +225,21 @@ class TD3Update:
         updates. The batch is (B, ...), or (K, B, ...) for K stacked seeds, whose (K,) losses
         are summed. Returns the step's stats, left on the device (no host sync per update)."""
         self.updates += 1
-        critic_loss, q = self._critic_gradients(batch, noise)
-        self._critic_optimizer_step()
+        critic_loss, q = self._kept(*self._critic_gradients(batch, noise))
+        self.critic_optimizer.step()
         stats = {"td3/critic_loss": critic_loss, "td3/q": q}
         if self.updates % self.config.policy_delay == 0:
-            stats["td3/actor_loss"] = self._actor_gradients(batch.obs)
-            self._actor_optimizer_step()
-            self._update_targets()
-        # copied where CUDA graphs would overwrite them at the next replay
-        if self.compile_mode == "reduce-overhead":
-            return {key: value.clone() for key, value in stats.items()}
+            (stats["td3/actor_loss"],) = self._kept(self._actor_gradients(batch.obs))
+            self.actor_optimizer.step()
+            self.update_targets()
         return stats
+
+    def _kept(self, *outputs: Tensor) -> tuple[Tensor, ...]:
+        """A compiled step's outputs, copied where CUDA graphs would free them when the next
+        compiled step starts (each call of one begins a new iteration)."""
+        if self.compile_mode == "reduce-overhead":
+            return tuple(t.clone() for t in outputs)
+        return outputs
 
 
 class TD3(TD3Update):
@@ -249,10 +258,10 @@ class TD3(TD3Update):
         compile_mode: CompileMode | None = None,
         hand_gradients: bool = True,
     ) -> None:
-        """`fused`: Adam's fused kernel (one pass over all parameters). `compile_mode`: run the
-        losses, the optimizer steps and the target update under torch.compile. `hand_gradients`:
-        the gradients of `lwail.backprop` rather than autograd's (eager updates only). Tests
-        show each matches the plain per-op autograd path to float tolerance."""
+        """`fused`: Adam's fused kernel (one pass over all parameters). `hand_gradients`: the
+        gradients of `lwail.backprop` rather than autograd's. `compile_mode`: compute them under
+        torch.compile. Tests show each matches the plain per-op autograd path to float
+        tolerance."""
         self.config = config
         self.generator = generator
         self.actor = Actor(obs_dim, act_dim, max_action, config.hidden).to(device)

@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import shutil
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -134,17 +137,24 @@ def make_agent(config: OffPolicyConfig) -> TD3:
 
 def compile_mode(config: OffPolicyConfig) -> CompileMode | None:
     """How the run's TD3 update is compiled: not at all, into fused kernels (CPU), or into
-    fused kernels replayed as CUDA graphs (GPU). 'auto' compiles long runs on a GPU only: on
-    CPU the compiled update was no faster inside the loop (`make bench`)."""
+    fused kernels replayed as CUDA graphs (GPU). 'auto' compiles runs long enough to repay the
+    compilation, on CPU only where the C++ compiler torch.compile builds them with is found."""
     gpu = torch.device(config.device).type == "cuda"
     if config.compile == "auto":
         updates = config.total_steps - config.learning_starts + 1
-        on = gpu and updates >= COMPILE_MIN_UPDATES
+        on = updates >= COMPILE_MIN_UPDATES and (gpu or cpp_compiler() is not None)
     else:
         on = config.compile == "on"
     if not on:
         return None
     return "reduce-overhead" if gpu else "default"
+
+
+def cpp_compiler() -> str | None:
+    """The path of the C++ compiler torch.compile uses on CPU ($CXX, else g++; clang++ on
+    macOS), or None."""
+    default = "clang++" if sys.platform == "darwin" else "g++"
+    return shutil.which(os.environ.get("CXX", default))
 
 
 @contextmanager

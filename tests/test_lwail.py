@@ -101,16 +101,22 @@ def test_matmul_precision_holds_for_the_run_only(tmp_path, monkeypatch, hopper_e
     assert np.isfinite(curve["return"]).all()
 
 
-def test_compile_auto_compiles_long_gpu_runs_only():
+def test_compile_auto_compiles_long_runs_only(monkeypatch):
     method = get_method("lwail")
     paper, smoke = method.config("paper"), method.config("smoke")
-    assert compile_mode(paper) is None  # on CPU the compiled update is no faster in the loop
-    assert compile_mode(dataclasses.replace(paper, compile="on")) == "default"
+    assert compile_mode(paper) == "default"
+    assert compile_mode(smoke) is None
+    assert compile_mode(dataclasses.replace(paper, compile="off")) is None
+    assert compile_mode(dataclasses.replace(smoke, compile="on")) == "default"
     assert compile_mode(dataclasses.replace(paper, device="cuda")) == "reduce-overhead"
     assert compile_mode(dataclasses.replace(smoke, device="cuda")) is None
     assert compile_mode(dataclasses.replace(smoke, device="cuda", compile="on")) == (
         "reduce-overhead"
     )
+    # on CPU, torch.compile builds C++: without a compiler 'auto' stays eager
+    monkeypatch.setenv("CXX", "no-such-compiler")
+    assert compile_mode(paper) is None
+    assert compile_mode(dataclasses.replace(paper, device="cuda")) == "reduce-overhead"
 
 
 def make_reward(expert_shift: float = 1.0) -> tuple[WassersteinReward, ReplayBuffer]:

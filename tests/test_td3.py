@@ -114,11 +114,19 @@ def test_fused_adam_matches_the_per_parameter_loop():
 
 
 @pytest.mark.parametrize(
-    "fast", [{"compile_mode": "default"}, {"hand_gradients": True}], ids=["compiled", "hand"]
+    "fast",
+    [
+        {"hand_gradients": True},
+        {"compile_mode": "default"},
+        {"compile_mode": "default", "hand_gradients": False},
+        # on CPU without CUDA graphs, but through the copies of the outputs they need
+        {"compile_mode": "reduce-overhead"},
+    ],
+    ids=["hand", "hand-compiled", "autograd-compiled", "hand-graphs"],
 )
 def test_fast_update_matches_plain_autograd(fast: dict):
     fast_agent, plain = agent(**fast), agent(hand_gradients=False)
-    assert fast_agent.hand_gradients == fast.get("hand_gradients", False)
+    assert fast_agent.hand_gradients == fast.get("hand_gradients", True)
     assert not plain.hand_gradients and plain.compile_mode is None
     for step in range(20):  # 10 actor steps
         got, expected = fast_agent.update(batch(step)), plain.update(batch(step))
@@ -160,7 +168,8 @@ def test_hand_written_gradients_are_autograds():
 
 
 @pytest.mark.parametrize(
-    ("compile_mode", "hand_gradients"), [(None, True), (None, False), ("default", False)]
+    ("compile_mode", "hand_gradients"),
+    [(None, True), (None, False), ("default", True), ("default", False)],
 )
 def test_stacked_seeds_update_as_their_separate_agents_do(
     compile_mode: CompileMode | None, hand_gradients: bool
