@@ -61,8 +61,8 @@ def main() -> int:
         runs = sorted((r[seeds] for r in rounds), key=lambda x: x["steps_per_s"])
         median = runs[len(runs) // 2]
         rate = statistics.median(x["steps_per_s"] for x in runs)
-        # ms per step of one seed (summed over the seeds: per iteration of the loop)
-        per_iteration = {k: round(v * seeds, 3) for k, v in median["ms_per_step"].items()}
+        # the loop's section times are per iteration (one env step of every seed)
+        per_iteration = median["ms_per_step"]
         result[f"seeds_{seeds}"] = {
             "steps_per_s_summed": round(rate, 1),
             "per_round": [round(x[seeds]["steps_per_s"], 1) for x in rounds],
