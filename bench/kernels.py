@@ -7,7 +7,8 @@
 - `matmul`: a (256, 256) x (256, 256) float32 matmul with bias, as TD3's hidden layer on a
   batch, at `matmul_precision` 'highest' and 'medium'.
 - `td3 update`: TD3's update on Hopper-sized random batches with the hand-written gradients of
-  `lwail.backprop` (the eager default) beside autograd's.
+  `lwail.backprop` (the default) beside autograd's; compiled beside eager; and the update of 5
+  seeds stacked (`lwail.stacked`), compiled beside eager.
 
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
 a change of machine load during the run biases them less.
@@ -32,7 +33,8 @@ sys.path.insert(0, str(ROOT))
 from lwail.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
 from lwail.runs import git_commit  # noqa: E402
-from lwail.td3 import TD3, Batch, TD3Config  # noqa: E402
+from lwail.stacked import StackedTD3  # noqa: E402
+from lwail.td3 import TD3, Batch, CompileMode, TD3Config  # noqa: E402
 from lwail.trainer import matmul_precision  # noqa: E402
 
 
@@ -95,9 +97,11 @@ def matmuls(rounds: int) -> dict[str, float]:
     return {key: value / 50 if key.endswith("_ms") else value for key, value in result.items()}
 
 
-def td3_agent(hand_gradients: bool) -> TD3:
-    torch.manual_seed(0)
-    generator = torch.Generator().manual_seed(0)
+def td3_agent(
+    hand_gradients: bool = True, compile_mode: CompileMode | None = None, seed: int = 0
+) -> TD3:
+    torch.manual_seed(seed)
+    generator = torch.Generator().manual_seed(seed)
     return TD3(
         obs_dim=11,
         act_dim=3,
@@ -105,11 +109,15 @@ def td3_agent(hand_gradients: bool) -> TD3:
         config=TD3Config(),
         generator=generator,
         hand_gradients=hand_gradients,
+        compile_mode=compile_mode,
     )
 
 
-def td3_updates(plain: TD3, fast: TD3, rounds: int) -> dict[str, float]:
-    """Milliseconds per update of two TD3s on the same Hopper-sized random batches."""
+def td3_updates(
+    plain: Callable[[Batch], object], fast: Callable[[Batch], object], rounds: int
+) -> dict[str, float]:
+    """Milliseconds per update of two learners' `update`s on the same Hopper-sized random
+    batches."""
     g = torch.Generator().manual_seed(1)
     batches = [
         Batch(
@@ -122,10 +130,10 @@ def td3_updates(plain: TD3, fast: TD3, rounds: int) -> dict[str, float]:
         for _ in range(20)
     ]
 
-    def updates(td3: TD3) -> Callable[[], None]:
+    def updates(update: Callable[[Batch], object]) -> Callable[[], None]:
         def run() -> None:
             for batch in batches:
-                td3.update(batch)
+                update(batch)
 
         return run
 
@@ -134,7 +142,24 @@ def td3_updates(plain: TD3, fast: TD3, rounds: int) -> dict[str, float]:
 
 
 def hand_gradients(rounds: int) -> dict[str, float]:
-    return td3_updates(td3_agent(hand_gradients=False), td3_agent(hand_gradients=True), rounds)
+    plain, fast = td3_agent(hand_gradients=False), td3_agent()
+    return td3_updates(plain.update, fast.update, rounds)
+
+
+def compiled_update(rounds: int) -> dict[str, float]:
+    plain, fast = td3_agent(), td3_agent(compile_mode="default")
+    return td3_updates(plain.update, fast.update, max(rounds // 2, 3))
+
+
+def stacked(compile_mode: CompileMode | None, seeds: int = 5) -> Callable[[Batch], object]:
+    """The update of `seeds` seeds stacked, each given the batch."""
+    members = [td3_agent(compile_mode=compile_mode, seed=s) for s in range(seeds)]
+    learner = StackedTD3(members, [m.generator for m in members])  # type: ignore[misc]
+    return lambda batch: learner.update([batch] * seeds)
+
+
+def compiled_stacked_update(rounds: int) -> dict[str, float]:
+    return td3_updates(stacked(None), stacked("default"), max(rounds // 4, 3))
 
 
 def main() -> int:
@@ -147,6 +172,8 @@ def main() -> int:
     critic = critic_steps(args.rounds)
     matmul = matmuls(args.rounds)
     gradients = hand_gradients(args.rounds)
+    compiled = compiled_update(args.rounds)
+    compiled_stacked = compiled_stacked_update(args.rounds)
     lines = [
         f"critic step (4000 + 4000 pairs): plain penalty {critic['plain_ms']:.1f} ms, after the "
         f"first layer {critic['fast_ms']:.1f} ms: {critic['speedup']:.2f}x",
@@ -154,6 +181,10 @@ def main() -> int:
         f"{matmul['fast_ms'] * 1e3:.0f} us: {matmul['speedup']:.2f}x",
         f"TD3 update: autograd {gradients['plain_ms']:.2f} ms, hand-written gradients "
         f"{gradients['fast_ms']:.2f} ms: {gradients['speedup']:.2f}x",
+        f"TD3 update, hand-written gradients: eager {compiled['plain_ms']:.2f} ms, compiled "
+        f"{compiled['fast_ms']:.2f} ms: {compiled['speedup']:.2f}x",
+        f"5 seeds stacked, one update: eager {compiled_stacked['plain_ms']:.2f} ms, compiled "
+        f"{compiled_stacked['fast_ms']:.2f} ms: {compiled_stacked['speedup']:.2f}x",
     ]
     print("\n".join(lines))
     result = {
@@ -162,6 +193,8 @@ def main() -> int:
         "critic_step": critic,
         "matmul_256": matmul,
         "td3_update_hand_gradients": gradients,
+        "td3_update_compiled": compiled,
+        "stacked_update_compiled": compiled_stacked,
         "commit": git_commit(),
         "torch": torch.__version__,
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
