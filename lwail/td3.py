@@ -106,10 +106,10 @@ replayed as CUDA graphs; GPU)."""
 
 def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable[..., Any]:
     """`function` under torch.compile in `mode`, or as it is when `mode` is None. Shapes are
-    static (`dynamic=False`): a run's never change, and the two optimizers share `Adam.step`, so
-    compiling it for the second one would otherwise make its sizes and learning rate symbolic
-    (torch 2.11, the GPU image's, did so), with a guard that turns the rate into a tensor and
-    reads it back on every call."""
+    static (`dynamic=False`): a run's never change, and otherwise a second compile of one
+    function (a guard failed) makes its sizes symbolic. Under torch 2.11, the GPU image's, that
+    happened to `Adam.step` compiled for the second optimizer, and the new graph's guard read a
+    scalar back on every call."""
     return function if mode is None else torch.compile(function, mode=mode, dynamic=False)
 
 
@@ -193,8 +193,8 @@ class TD3Update:
     def compile_steps(self, mode: CompileMode | None, hand_gradients: bool) -> None:
         """Bind the gradient functions, hand-written or autograd's, under torch.compile in
         `mode` or as they are. The optimizer steps and the target update stay eager: each is
-        one multi-tensor kernel already (fused Adam, `_foreach_lerp_`), and dynamo cannot trace
-        fused Adam (it would break the graph there and run it eagerly anyway)."""
+        one multi-tensor kernel already (fused Adam, `_foreach_lerp_`), and dynamo does not
+        trace fused Adam (compiled, it broke the graph there and ran it eagerly anyway)."""
         self.compile_mode, self.hand_gradients = mode, hand_gradients
         if hand_gradients:
             # pure tensor code, no autograd: each compiles to one graph
