@@ -23,21 +23,10 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from kernels import td3_agent  # noqa: E402  (bench/ is the script's folder, first on sys.path)
+
 from lwail.stacked import StackedTD3  # noqa: E402
-from lwail.td3 import TD3, Batch, CompileMode, TD3Config  # noqa: E402
-
-
-def agent(seed: int, device: str, compile_mode: CompileMode | None) -> TD3:
-    torch.manual_seed(seed)
-    return TD3(
-        obs_dim=11,
-        act_dim=3,
-        max_action=1.0,
-        config=TD3Config(),
-        device=device,
-        generator=torch.Generator(device=device).manual_seed(seed),
-        compile_mode=compile_mode,
-    )
+from lwail.td3 import TD3, Batch, CompileMode  # noqa: E402
 
 
 def batch(seed: int, device: str, size: int = 256) -> Batch:
@@ -49,7 +38,7 @@ def batch(seed: int, device: str, size: int = 256) -> Batch:
 
 
 def learner(seeds: int, device: str, mode: CompileMode | None) -> TD3 | StackedTD3:
-    members = [agent(s, device, mode) for s in range(seeds)]
+    members = [td3_agent(compile_mode=mode, seed=s, device=device) for s in range(seeds)]
     return members[0] if seeds == 1 else StackedTD3(members, [a.generator for a in members])
 
 

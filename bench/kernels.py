@@ -98,16 +98,20 @@ def matmuls(rounds: int) -> dict[str, float]:
 
 
 def td3_agent(
-    hand_gradients: bool = True, compile_mode: CompileMode | None = None, seed: int = 0
+    hand_gradients: bool = True,
+    compile_mode: CompileMode | None = None,
+    seed: int = 0,
+    device: str = "cpu",
 ) -> TD3:
+    """TD3 at the paper's sizes for Hopper's shapes, its networks and generator seeded."""
     torch.manual_seed(seed)
-    generator = torch.Generator().manual_seed(seed)
     return TD3(
         obs_dim=11,
         act_dim=3,
         max_action=1.0,
         config=TD3Config(),
-        generator=generator,
+        device=device,
+        generator=torch.Generator(device=device).manual_seed(seed),
         hand_gradients=hand_gradients,
         compile_mode=compile_mode,
     )
