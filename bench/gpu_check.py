@@ -23,43 +23,30 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from kernels import td3_agent  # noqa: E402  (bench/ is the script's folder, first on sys.path)
+from kernels import random_batch, td3_agent  # noqa: E402  (bench/: the script's folder)
 
 from lwail.stacked import StackedTD3  # noqa: E402
-from lwail.td3 import TD3, Batch, CompileMode  # noqa: E402
+from lwail.td3 import CompileMode  # noqa: E402
+from lwail.trainer import Agents, SingleAgent  # noqa: E402
 
 
-def batch(seed: int, device: str, size: int = 256) -> Batch:
-    g = torch.Generator(device=device).manual_seed(seed)
-    rand = lambda *shape: torch.randn(shape, generator=g, device=device)  # noqa: E731
-    return Batch(
-        rand(size, 11), rand(size, 3).clamp(-1, 1), rand(size), rand(size, 11), torch.zeros(size)
-    )
-
-
-def learner(seeds: int, device: str, mode: CompileMode | None) -> TD3 | StackedTD3:
+def learner(seeds: int, device: str, mode: CompileMode | None) -> Agents:
+    """One TD3, or `seeds` stacked, behind the training loop's `Agents` interface."""
     members = [td3_agent(compile_mode=mode, seed=s, device=device) for s in range(seeds)]
-    return members[0] if seeds == 1 else StackedTD3(members, [a.generator for a in members])
+    if seeds == 1:
+        return SingleAgent(members[0])
+    return StackedTD3(members, [a.generator for a in members])  # type: ignore[misc]
 
 
-def update(learner: TD3 | StackedTD3, batches: list[Batch]) -> None:
-    if isinstance(learner, StackedTD3):
-        learner.update(batches)
-    else:
-        learner.update(batches[0])
-
-
-def differences(got: TD3 | StackedTD3, expected: TD3 | StackedTD3, device: str) -> list[str]:
+def differences(got: Agents, expected: Agents, seeds: int, device: str) -> list[str]:
     """Where the two learners' actions differ beyond float tolerance, seed by seed."""
     problems = []
-    probe = batch(999, device).obs
-    seeds = len(got) if isinstance(got, StackedTD3) else 1
+    probe = random_batch(999, device).obs
     for k in range(seeds):
-        actions = [
-            x.act(k, probe) if isinstance(x, StackedTD3) else x.act(probe) for x in (got, expected)
-        ]
         try:
-            torch.testing.assert_close(*actions, rtol=1e-3, atol=1e-4)
+            torch.testing.assert_close(
+                got.act(k, probe), expected.act(k, probe), rtol=1e-3, atol=1e-4
+            )
         except AssertionError as error:
             problems.append(f"seed {k}: {str(error).splitlines()[0]}")
     return problems
@@ -77,10 +64,10 @@ def main() -> int:
         start = time.perf_counter()
         compiled, eager = learner(seeds, device, mode), learner(seeds, device, None)
         for step in range(args.updates):
-            batches = [batch(100 * s + step, device) for s in range(seeds)]
-            update(compiled, batches)
-            update(eager, batches)
-        problems = differences(compiled, eager, device)
+            batches = [random_batch(100 * s + step, device) for s in range(seeds)]
+            compiled.update(batches)
+            eager.update(batches)
+        problems = differences(compiled, eager, seeds, device)
         failed |= bool(problems)
         print(
             f"{seeds} seed(s), compile_mode={mode} vs eager, {args.updates} updates on {device}: "

@@ -117,22 +117,25 @@ def td3_agent(
     )
 
 
+def random_batch(seed: int, device: str = "cpu", size: int = 256) -> Batch:
+    """A Hopper-sized batch of random transitions, none terminal."""
+    g = torch.Generator(device=device).manual_seed(seed)
+    rand = lambda *shape: torch.randn(shape, generator=g, device=device)  # noqa: E731
+    return Batch(
+        rand(size, 11),
+        torch.rand(size, 3, generator=g, device=device) * 2 - 1,
+        rand(size),
+        rand(size, 11),
+        torch.zeros(size, device=device),
+    )
+
+
 def td3_updates(
     plain: Callable[[Batch], object], fast: Callable[[Batch], object], rounds: int
 ) -> dict[str, float]:
     """Milliseconds per update of two learners' `update`s on the same Hopper-sized random
     batches."""
-    g = torch.Generator().manual_seed(1)
-    batches = [
-        Batch(
-            torch.randn(256, 11, generator=g),
-            torch.rand(256, 3, generator=g) * 2 - 1,
-            torch.randn(256, generator=g),
-            torch.randn(256, 11, generator=g),
-            torch.zeros(256),
-        )
-        for _ in range(20)
-    ]
+    batches = [random_batch(seed) for seed in range(20)]
 
     def updates(update: Callable[[Batch], object]) -> Callable[[], None]:
         def run() -> None:

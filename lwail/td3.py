@@ -229,7 +229,7 @@ class TD3Update:
         self.critic_optimizer.step()
         stats = {"td3/critic_loss": critic_loss, "td3/q": q}
         if self.updates % self.config.policy_delay == 0:
-            (stats["td3/actor_loss"],) = self._kept(self._actor_gradients(batch.obs))
+            stats["td3/actor_loss"] = self._kept(self._actor_gradients(batch.obs))[0]
             self.actor_optimizer.step()
             self.update_targets()
         return stats
