@@ -7,9 +7,11 @@ K losses are summed, and since no parameter belongs to two seeds, each seed's gr
 gradient of its own loss; Adam is elementwise, so one Adam over the stacked tensors is K
 independent Adams. Each seed keeps its own generator for the target-policy noise.
 
-Acting and evaluating use seed k's slice of the weights through `F.linear`, the very op a
-separate run's `nn.Linear` calls, so a seed's actions are those of its separate run with the
-same weights.
+Evaluating uses seed k's slice of the weights through `F.linear`, the very op a separate run's
+`nn.Linear` calls, so a seed's scores are those of its separate run with the same weights. The
+loop's acting (`act_each`) runs all seeds' observations through one batched matmul per layer,
+as the update does: one call per step, whatever K, equal to the separate runs' actions up to
+float rounding.
 """
 
 from __future__ import annotations
@@ -91,6 +93,12 @@ class StackedTD3(TD3Update):
         """Seed k's deterministic action for (B, obs) or (obs,) observations."""
         with torch.no_grad():
             return self.max_action * torch.tanh(self.actor.member(k, obs))
+
+    def act_each(self, obs: Tensor) -> Tensor:
+        """(K, act): seed k's deterministic action for row k of the (K, obs) `obs`, all seeds
+        in one batched matmul per layer."""
+        with torch.no_grad():
+            return self.policy("actor", obs[:, None])[:, 0]
 
     def actor_of(self, k: int) -> Actor:
         """Seed k's policy as a plain `Actor` (to save it or roll it out)."""

@@ -95,7 +95,14 @@ class Agents(Protocol):
 
     generators: list[torch.Generator]
 
-    def act(self, k: int, obs: torch.Tensor) -> torch.Tensor: ...
+    def act(self, k: int, obs: torch.Tensor) -> torch.Tensor:
+        """Seed k's deterministic actions for (B, obs) or (obs,) observations (evaluation)."""
+        ...
+
+    def act_each(self, obs: torch.Tensor) -> torch.Tensor:
+        """(K, act): each seed's deterministic action for its own observation, row k of the
+        (K, obs) `obs` (the loop's acting, all seeds at once)."""
+        ...
 
     def update(self, batches: Sequence[Batch]) -> list[dict[str, torch.Tensor]]: ...
 
@@ -109,6 +116,9 @@ class SingleAgent:
 
     def act(self, k: int, obs: torch.Tensor) -> torch.Tensor:
         return self.agent.act(obs)
+
+    def act_each(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.agent.act(obs[0])[None]
 
     def update(self, batches: Sequence[Batch]) -> list[dict[str, torch.Tensor]]:
         return [self.agent.update(batches[0])]
@@ -248,8 +258,9 @@ def train_seeds(
     bar = Progress(config.total_steps, f"{task.name} {label}", progress)
     for step in range(1, config.total_steps + 1):
         watch.step(step)
-        for seed, act in zip(seeds, policies, strict=True):
-            collect(seed, step, act, max_action, eager, watch)
+        actions = choose_actions(seeds, step, agents, device, max_action, watch)
+        for seed, action in zip(seeds, actions, strict=True):
+            collect(seed, step, action, eager, watch)
         if step >= config.learning_starts:
             with watch("reward"):
                 batches = [sample(seed, config.td3.batch_size, eager) for seed in seeds]
@@ -277,25 +288,35 @@ def train_seeds(
         )
 
 
-def collect(
-    seed: Seed,
+def choose_actions(
+    seeds: Sequence[Seed],
     step: int,
-    policy: Callable[[np.ndarray], np.ndarray],
+    agents: Agents,
+    device: torch.device,
     max_action: float,
-    eager: bool,
     watch: Stopwatch,
-) -> None:
-    """One env step of one seed: act (uniform random during the warm-up), store, let the
-    reward source see it and update itself when due."""
-    config, obs = seed.config, seed.obs
+) -> list[np.ndarray]:
+    """Each seed's action at env step `step`: uniform random during the warm-up, then its
+    policy's plus Gaussian exploration noise, clipped to the bounds. The policies act on all
+    seeds' observations in one call (one transfer each way, however many seeds)."""
+    low, high = seeds[0].env.action_space.low, seeds[0].env.action_space.high
+    if step <= seeds[0].config.start_steps:
+        return [seed.rng.uniform(low, high).astype(np.float32) for seed in seeds]
+    with watch("act"):
+        obs = np.stack([seed.obs for seed in seeds])  # type: ignore[arg-type]
+        greedy = agents.act_each(to_device(obs, device)).cpu().numpy()
+        scale = seeds[0].config.td3.exploration_noise * max_action
+        return [
+            np.clip(action + seed.rng.normal(0.0, scale, len(low)), low, high).astype(np.float32)
+            for seed, action in zip(seeds, greedy, strict=True)
+        ]
+
+
+def collect(seed: Seed, step: int, action: np.ndarray, eager: bool, watch: Stopwatch) -> None:
+    """One env step of one seed with `action`: store it, let the reward source see it and
+    update itself when due."""
+    obs = seed.obs
     assert obs is not None
-    low, high = seed.env.action_space.low, seed.env.action_space.high
-    if step <= config.start_steps:
-        action = seed.rng.uniform(low, high).astype(np.float32)
-    else:
-        noise = seed.rng.normal(0.0, config.td3.exploration_noise * max_action, len(low))
-        with watch("act"):
-            action = np.clip(policy(obs) + noise, low, high).astype(np.float32)
     with watch("env"):
         next_obs, env_reward, terminated, truncated, info = seed.env.step(action)
     if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):

@@ -24,7 +24,7 @@ from lwail.icvf import ICVF, GoalSampler, ICVFConfig, Phi
 from lwail.rewards import WassersteinReward
 from lwail.runs import Run, TrainStats
 from lwail.stacked import StackedTD3
-from lwail.td3 import TD3, CompileMode, TD3Config
+from lwail.td3 import TD3, Batch, CompileMode, TD3Config
 
 HOST_READS = ("item", "tolist", "numpy", "__bool__", "__float__", "__int__", "__index__")
 
@@ -119,16 +119,22 @@ def test_store_sample_score_update_and_log_make_no_host_read(monkeypatch, tmp_pa
     stacked = StackedTD3(seeds, [s.generator for s in seeds])  # type: ignore[misc]
     generator = torch.Generator().manual_seed(3)
     stats = TrainStats(Run(tmp_path / "run", "lwail", {}), "TD3 update")
-    for _ in range(agent.config.policy_delay):  # compiling may read; the compiled steps not
-        agent.update(buffer.sample(32, generator))
+
+    def scored_batch() -> Batch:
+        batch = buffer.sample(32, generator)
+        return dataclasses.replace(batch, rewards=reward.batch_rewards(batch))
+
+    # compiling may read; the compiled steps not. Warmed up on batches laid out as the loop's
+    # (a scored batch's rewards are their own tensor, not a view of the sampled rows).
+    for _ in range(agent.config.policy_delay):
+        agent.update(scored_batch())
     with no_host_reads(monkeypatch):
         for _ in range(4):
             obs = rng.normal(size=4).astype(np.float32)
             index = buffer.position
             obs_t, next_obs_t = buffer.add(obs, rng.uniform(-1, 1, 2), 0.5, obs + 0.1, False)
             reward.observe(index, obs_t[None], next_obs_t[None])
-            batch = buffer.sample(32, generator)
-            batch = dataclasses.replace(batch, rewards=reward.batch_rewards(batch))
+            batch = scored_batch()
             info = agent.update(batch)
             stats.add({**info, "train/reward": batch.rewards.mean()})
             stacked.update([buffer.sample(32, generator), buffer.sample(32, generator)])

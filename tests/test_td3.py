@@ -193,5 +193,9 @@ def test_stacked_seeds_update_as_their_separate_agents_do(
         torch.testing.assert_close(stacked.act(k, obs), agent_k.act(obs), rtol=1e-4, atol=1e-5)
         for a, b in zip(stacked.actor_of(k).parameters(), agent_k.actor.parameters(), strict=True):
             torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    # The loop's acting: row k of one (K, obs) call is seed k's action for its own obs.
+    each = stacked.act_each(obs[: len(seeds)])
+    for k, agent_k in enumerate(alone):
+        torch.testing.assert_close(each[k], agent_k.act(obs[k]), rtol=1e-4, atol=1e-5)
     # The seeds stayed apart: different inits and batches, different policies.
     assert not torch.allclose(stacked.act(0, obs), stacked.act(1, obs))

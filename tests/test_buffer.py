@@ -1,0 +1,56 @@
+"""The replay buffer: what is stored is what is sampled, field by field, around the ring."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from lwail.buffer import ReplayBuffer
+
+
+def transition(i: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]:
+    """Transition i, every field telling i apart: (obs, action, reward, next obs, terminated)."""
+    obs = np.array([i, i + 0.5, -i], dtype=np.float32)
+    return obs, np.array([0.01 * i, -0.01 * i]), float(10 * i), obs + 1000.0, i % 3 == 0
+
+
+def test_sampled_fields_are_the_stored_transitions_and_the_ring_keeps_the_newest():
+    buffer = ReplayBuffer(3, 2, capacity=8, device="cpu")
+    for i in range(11):  # three past the capacity: 0, 1 and 2 overwritten by 8, 9 and 10
+        assert buffer.position == i % 8
+        obs_t, next_obs_t = buffer.add(*transition(i))
+        torch.testing.assert_close(obs_t, torch.as_tensor(transition(i)[0]))
+        torch.testing.assert_close(next_obs_t, torch.as_tensor(transition(i)[3]))
+    assert (buffer.size, buffer.position, buffer.added) == (8, 3, 11)
+
+    batch = buffer.sample(64, torch.Generator().manual_seed(0))
+    assert batch.index is not None and set(batch.index.tolist()) == set(range(8))
+    for row, slot in enumerate(batch.index.tolist()):
+        i = slot + 8 if slot < 3 else slot  # the transition now in that slot
+        obs, action, reward, next_obs, terminated = transition(i)
+        torch.testing.assert_close(batch.obs[row], torch.as_tensor(obs))
+        torch.testing.assert_close(batch.actions[row], torch.as_tensor(action, dtype=torch.float32))
+        torch.testing.assert_close(batch.next_obs[row], torch.as_tensor(next_obs))
+        assert batch.rewards[row].item() == reward
+        assert batch.terminated[row].item() == float(terminated)
+
+    recent_obs, recent_next = buffer.recent(4)  # oldest first, across the wrap
+    assert recent_obs[:, 0].tolist() == [7.0, 8.0, 9.0, 10.0]
+    torch.testing.assert_close(recent_next, recent_obs + 1000.0)
+
+
+def test_relabelling_fills_the_learned_rewards_and_leaves_the_env_rewards():
+    buffer = ReplayBuffer(3, 2, capacity=16, device="cpu")
+    for i in range(5):
+        buffer.add(*transition(i))
+    buffer.relabel(lambda obs, next_obs: obs[:, 0] - next_obs[:, 2], chunk=2)
+    generator = torch.Generator().manual_seed(1)
+    learned = buffer.sample(32, generator, learned=True)
+    env = buffer.sample(32, generator.manual_seed(1))
+    assert learned.index is not None and torch.equal(learned.index, env.index)
+    slots = learned.index.to(torch.float32)
+    # obs[0] = i, next_obs[2] = -i + 1000: the learned reward is 2i - 1000, the env's 10i
+    torch.testing.assert_close(learned.rewards, 2 * slots - 1000.0)
+    torch.testing.assert_close(env.rewards, 10 * slots)
+    scored = buffer.sample(32, generator.manual_seed(1), reward_fn=lambda o, n: o[:, 1])
+    torch.testing.assert_close(scored.rewards, slots + 0.5)
