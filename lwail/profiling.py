@@ -13,7 +13,9 @@ class Stopwatch:
 
     Disabled (the default for training), a section costs one attribute check. Enabled, it
     measures from env step `start_at` on (after warm-up phases), and `elapsed`/`steps` give
-    the window's wall time and step count.
+    the window's wall time and step count. A step's sections join `totals` when the next step
+    begins, so the totals cover the window's steps and only those: the last step, which ends
+    with no `step` call after it, counts in neither.
     """
 
     def __init__(self, enabled: bool = False, start_at: int = 0) -> None:
@@ -21,6 +23,7 @@ class Stopwatch:
         self.start_at = start_at
         self.measuring = enabled and start_at <= 0
         self.totals: dict[str, float] = defaultdict(float)
+        self.current: dict[str, float] = defaultdict(float)
         self.window_start = self.window_end = time.perf_counter()
         self.steps = 0
 
@@ -35,6 +38,9 @@ class Stopwatch:
             self.window_start = now
         elif self.measuring:
             self.steps += 1
+            for section, seconds in self.current.items():
+                self.totals[section] += seconds
+        self.current.clear()
         self.window_end = now
 
     @property
@@ -50,4 +56,4 @@ class Stopwatch:
         try:
             yield
         finally:
-            self.totals[section] += time.perf_counter() - start
+            self.current[section] += time.perf_counter() - start
