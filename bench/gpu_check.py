@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from kernels import random_batch, td3_agent  # noqa: E402  (bench/: the script's folder)
 
 from lwail.stacked import StackedTD3  # noqa: E402
-from lwail.td3 import CompileMode  # noqa: E402
+from lwail.td3 import Batch, CompileMode  # noqa: E402
 from lwail.trainer import Agents, SingleAgent  # noqa: E402
 
 
@@ -64,9 +64,9 @@ def main() -> int:
         start = time.perf_counter()
         compiled, eager = learner(seeds, device, mode), learner(seeds, device, None)
         for step in range(args.updates):
-            batches = [random_batch(100 * s + step, device) for s in range(seeds)]
-            compiled.update(batches)
-            eager.update(batches)
+            batch = Batch.stack([random_batch(100 * s + step, device) for s in range(seeds)])
+            compiled.update(batch)
+            eager.update(batch)
         problems = differences(compiled, eager, seeds, device)
         failed |= bool(problems)
         print(

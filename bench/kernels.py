@@ -162,7 +162,7 @@ def stacked(compile_mode: CompileMode | None, seeds: int = 5) -> Callable[[Batch
     """The update of `seeds` seeds stacked, each given the batch."""
     members = [td3_agent(compile_mode=compile_mode, seed=s) for s in range(seeds)]
     learner = StackedTD3(members, [m.generator for m in members])  # type: ignore[misc]
-    return lambda batch: learner.update([batch] * seeds)
+    return lambda batch: learner.update(Batch.stack([batch] * seeds))
 
 
 def compiled_stacked_update(rounds: int) -> dict[str, float]:

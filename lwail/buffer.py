@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
@@ -37,13 +37,24 @@ class ReplayBuffer:
     env step, so what it costs the host bounds the rate on a GPU (bench/host_ceiling.py).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, capacity: int, device: torch.device | str):
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        capacity: int,
+        device: torch.device | str,
+        storage: Tensor | None = None,
+    ):
+        """`storage`: the (capacity, width) tensor to keep the rows in (seed k's slice of
+        `SeedBuffers`); by default a fresh one."""
         self.capacity, self.device = capacity, torch.device(device)
         self.obs_dim, self.act_dim = obs_dim, act_dim
         # the columns: obs | action | next obs | reward, terminated, learned reward
-        self.storage = torch.zeros(
-            capacity, 2 * obs_dim + act_dim + 3, dtype=torch.float32, device=self.device
-        )
+        shape = (capacity, 2 * obs_dim + act_dim + 3)
+        if storage is None:
+            storage = torch.zeros(shape, dtype=torch.float32, device=self.device)
+        assert storage.shape == shape, (storage.shape, shape)
+        self.storage = storage
         (
             self.obs,
             self.actions,
@@ -51,17 +62,10 @@ class ReplayBuffer:
             self.rewards,
             self.terminated,
             self.learned_rewards,
-        ) = self._columns(self.storage)
+        ) = columns(self.storage, obs_dim, act_dim)
         self.size = 0
         self.position = 0
         self.added = 0
-
-    def _columns(self, rows: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """The fields of (N, width) rows, as views."""
-        o, a = self.obs_dim, self.act_dim
-        obs, actions, next_obs, scalars = rows.split([o, a, o, 3], dim=1)
-        rewards, terminated, learned_rewards = scalars.unbind(1)
-        return obs, actions, next_obs, rewards, terminated, learned_rewards
 
     def add(
         self,
@@ -75,13 +79,16 @@ class ReplayBuffer:
         travels to the device in one copy; returns its (obs,) state and next state there, as
         views of the stored row."""
         i = self.position
-        # the learned reward is 0 until a learner on the eager path scores it
-        row = np.concatenate([obs, action, next_obs, [reward, float(term), 0.0]], dtype=np.float32)
-        self.storage[i] = to_device(row, self.device)
-        self.position = (i + 1) % self.capacity
+        row = transition_rows(obs[None], action[None], np.array([reward]), next_obs[None], [term])
+        self.storage[i] = to_device(row[0], self.device)
+        self.advance()
+        return self.obs[i], self.next_obs[i]
+
+    def advance(self) -> None:
+        """Count the row just written at `self.position` as stored."""
+        self.position = (self.position + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         self.added += 1
-        return self.obs[i], self.next_obs[i]
 
     def recent(self, count: int) -> tuple[Tensor, Tensor]:
         """The last `count` added (s, s') pairs, oldest first."""
@@ -100,7 +107,9 @@ class ReplayBuffer:
         """A uniform sample, its rewards from `reward_fn` if given, else the stored learned
         rewards (`learned=True`) or the env's."""
         index = torch.randint(0, self.size, (batch_size,), generator=generator, device=self.device)
-        obs, actions, next_obs, env_rewards, terminated, stored = self._columns(self.storage[index])
+        obs, actions, next_obs, env_rewards, terminated, stored = columns(
+            self.storage[index], self.obs_dim, self.act_dim
+        )
         if reward_fn is not None:
             with torch.no_grad():
                 rewards = reward_fn(obs, next_obs)
@@ -116,3 +125,92 @@ class ReplayBuffer:
                 self.learned_rewards[start:stop] = reward_fn(
                     self.obs[start:stop], self.next_obs[start:stop]
                 )
+
+
+class SeedBuffers:
+    """K seeds' replay buffers of one shape as one (K, capacity, width) tensor: `buffers[k]` is
+    seed k's `ReplayBuffer`, over slice k.
+
+    The loop adds one transition to every seed at every step, so the K positions stay equal:
+    storing the K transitions is one copy and one write, and sampling every seed's batch one
+    gather, whose (K, B, ...) fields go to the stacked update as they are. On a GPU each op
+    saved is a launch the host no longer pays per step (bench/host_ceiling.py).
+    """
+
+    def __init__(
+        self, count: int, obs_dim: int, act_dim: int, capacity: int, device: torch.device | str
+    ) -> None:
+        self.device = torch.device(device)
+        self.obs_dim, self.act_dim = obs_dim, act_dim
+        self.storage = torch.zeros(
+            count, capacity, 2 * obs_dim + act_dim + 3, dtype=torch.float32, device=self.device
+        )
+        self.buffers = [
+            ReplayBuffer(obs_dim, act_dim, capacity, device, storage=self.storage[k])
+            for k in range(count)
+        ]
+        self.seed_index = torch.arange(count, device=self.device)[:, None]
+
+    @property
+    def position(self) -> int:
+        """Where the next K transitions go (every seed's position)."""
+        return self.buffers[0].position
+
+    def add(
+        self,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminated: Sequence[bool],
+    ) -> tuple[Tensor, Tensor]:
+        """Store seed k's transition, row k of each (K, ...) argument, in buffer k; returns the
+        (K, obs) states and next states on the device, as views of the stored rows."""
+        i = self.position
+        rows = transition_rows(obs, actions, rewards, next_obs, terminated)
+        self.storage[:, i] = to_device(rows, self.device)
+        for buffer in self.buffers:
+            buffer.advance()
+        stored = self.storage[:, i]
+        return stored[:, : self.obs_dim], stored[:, self.obs_dim + self.act_dim : -3]
+
+    def sample(
+        self, batch_size: int, generators: Sequence[torch.Generator], learned: bool = False
+    ) -> Batch:
+        """Seed k's uniform sample of its buffer, drawn with `generators[k]` as its buffer's
+        `sample` draws it, as row k of a (K, B, ...) batch; rewards as in `ReplayBuffer.sample`."""
+        size = self.buffers[0].size
+        index = torch.stack(
+            [
+                torch.randint(0, size, (batch_size,), generator=g, device=self.device)
+                for g in generators
+            ]
+        )
+        obs, actions, next_obs, env_rewards, terminated, stored = columns(
+            self.storage[self.seed_index, index], self.obs_dim, self.act_dim
+        )
+        rewards = stored if learned else env_rewards
+        return Batch(obs, actions, rewards, next_obs, terminated, index)
+
+
+def columns(
+    rows: Tensor, obs_dim: int, act_dim: int
+) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """The fields of (..., width) rows, as views: obs, actions, next obs, env rewards,
+    terminated, learned rewards."""
+    obs, actions, next_obs, scalars = rows.split([obs_dim, act_dim, obs_dim, 3], dim=-1)
+    rewards, terminated, learned_rewards = scalars.unbind(-1)
+    return obs, actions, next_obs, rewards, terminated, learned_rewards
+
+
+def transition_rows(
+    obs: np.ndarray,
+    actions: np.ndarray,
+    rewards: np.ndarray,
+    next_obs: np.ndarray,
+    terminated: Sequence[bool],
+) -> np.ndarray:
+    """(N, width) float32 rows of N transitions; the learned reward is 0 until a learner on the
+    eager path scores it."""
+    scalars = np.stack([rewards, np.asarray(terminated, dtype=np.float32), np.zeros(len(obs))], 1)
+    return np.concatenate([obs, actions, next_obs, scalars], axis=1, dtype=np.float32)

@@ -7,6 +7,7 @@ reports the per-step pseudo-reward at evaluation (Figures 8 and 9).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -133,12 +134,20 @@ class WassersteinReward:
             self.cached_reward = torch.zeros(cache_capacity, device=device)
             self.scored_by = torch.full((cache_capacity,), -1, dtype=torch.long, device=device)
 
+    @property
+    def caches_embeddings(self) -> bool:
+        return self.phi_obs is not None
+
     def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
-        if self.phi_obs is not None and self.phi_next_obs is not None:
-            phi_obs, phi_next = embed(self.encoder, torch.cat([obs, next_obs]))
-            self.phi_obs[index] = phi_obs
-            self.phi_next_obs[index] = phi_next
-            self.scored_by[index] = -1
+        if self.caches_embeddings:
+            self.store_embeddings(index, *embed(self.encoder, torch.cat([obs, next_obs])))
+
+    def store_embeddings(self, index: int, phi_obs: Tensor, phi_next_obs: Tensor) -> None:
+        """Cache phi(s), phi(s') (each (d,)) of the transition at buffer position `index`."""
+        assert self.phi_obs is not None and self.phi_next_obs is not None
+        self.phi_obs[index] = phi_obs
+        self.phi_next_obs[index] = phi_next_obs
+        self.scored_by[index] = -1
 
     def _expert_pairs(self, count: int) -> tuple[Tensor, Tensor]:
         """`count` expert pairs: the set tiled to at least `count`, then drawn without
@@ -237,3 +246,50 @@ class WassersteinReward:
             "pseudo_reward": torch.sigmoid(-f).mean().item(),
             "pseudo_reward_raw": (-f).mean().item(),
         }
+
+
+class SeedRewards:
+    """The reward sources of the loop's K seeds (K = 1 for a plain run), one per seed, each
+    seeing only its own seed's transitions and scoring only its own seed's batch.
+
+    Where the K sources cache embeddings with one frozen encoder (LWAIL's seeds all embed with
+    the task's phi), the K new transitions of a step are embedded in one forward pass, not K:
+    the same numbers up to float rounding, at the host cost of one seed.
+    """
+
+    def __init__(self, sources: Sequence[RewardSource]) -> None:
+        self.sources = list(sources)
+        self.shared_encoder = shared_encoder(self.sources)
+
+    def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
+        """Seed k's new transition, rows k of the (K, obs) `obs` and `next_obs`, was stored at
+        position `index` of its buffer."""
+        if self.shared_encoder is None:
+            for k, source in enumerate(self.sources):
+                source.observe(index, obs[k : k + 1], next_obs[k : k + 1])
+            return
+        count = len(self.sources)
+        phi = embed(self.shared_encoder, torch.cat([obs, next_obs]))
+        for k, source in enumerate(self.sources):
+            assert isinstance(source, WassersteinReward)
+            source.store_embeddings(index, phi[k], phi[count + k])
+
+    def batch_rewards(self, batch: Batch) -> Tensor:
+        """(K, B) rewards of a (K, B, ...) batch, row k scored by seed k's source."""
+        return torch.stack([s.batch_rewards(batch.member(k)) for k, s in enumerate(self.sources)])
+
+
+def shared_encoder(sources: Sequence[RewardSource]) -> nn.Module | None:
+    """The frozen encoder all `sources` cache embeddings with, if it is one phi (one type, equal
+    weights: each seed loads the same file); else None."""
+    if not all(isinstance(s, WassersteinReward) and s.caches_embeddings for s in sources):
+        return None
+    encoders = [s.encoder for s in sources]  # type: ignore[attr-defined]
+    first = encoders[0].state_dict()
+    for encoder in encoders[1:]:
+        state = encoder.state_dict()
+        if type(encoder) is not type(encoders[0]) or state.keys() != first.keys():
+            return None
+        if not all(torch.equal(state[key], first[key]) for key in first):
+            return None
+    return encoders[0]

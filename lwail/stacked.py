@@ -114,17 +114,14 @@ class StackedTD3(TD3Update):
                 layer.bias.copy_(bias[k])
         return actor
 
-    def update(self, batches: Sequence[Batch]) -> list[dict[str, Tensor]]:
-        """One TD3 update of every seed, seed k on `batches[k]` with its own target noise;
-        returns each seed's stats (0-d tensors, left on the device)."""
-        stack = lambda field: torch.stack([getattr(b, field) for b in batches])  # noqa: E731
+    def update(self, batch: Batch) -> list[dict[str, Tensor]]:
+        """One TD3 update of every seed, seed k on row k of the (K, B, ...) `batch` with its
+        own target noise; returns each seed's stats (0-d tensors, left on the device)."""
         noise = torch.stack(
             [
-                torch.randn(b.actions.shape, generator=g, device=b.actions.device)
-                for b, g in zip(batches, self.generators, strict=True)
+                torch.randn(batch.actions.shape[1:], generator=g, device=batch.actions.device)
+                for g in self.generators
             ]
         )
-        fields = ("obs", "actions", "rewards", "next_obs", "terminated")
-        batch = Batch(*(stack(field) for field in fields))
         columns = self.gradient_steps(batch, noise)
-        return [{key: column[k] for key, column in columns.items()} for k in range(len(batches))]
+        return [{key: column[k] for key, column in columns.items()} for k in range(len(self))]

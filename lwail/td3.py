@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -54,6 +54,30 @@ class Batch:
     next_obs: Tensor
     terminated: Tensor
     index: Tensor | None = None
+
+    @staticmethod
+    def stack(batches: Sequence[Batch]) -> Batch:
+        """K seeds' (B, ...) batches as one (K, B, ...) batch, as the stacked update takes."""
+        index = [b.index for b in batches if b.index is not None]
+        return Batch(
+            torch.stack([b.obs for b in batches]),
+            torch.stack([b.actions for b in batches]),
+            torch.stack([b.rewards for b in batches]),
+            torch.stack([b.next_obs for b in batches]),
+            torch.stack([b.terminated for b in batches]),
+            torch.stack(index) if len(index) == len(batches) else None,
+        )
+
+    def member(self, k: int) -> Batch:
+        """Seed k's (B, ...) batch of a (K, B, ...) one, as views."""
+        return Batch(
+            self.obs[k],
+            self.actions[k],
+            self.rewards[k],
+            self.next_obs[k],
+            self.terminated[k],
+            None if self.index is None else self.index[k],
+        )
 
 
 class Actor(nn.Module):

@@ -13,7 +13,6 @@ buffer, reward source and run folder, their TD3 updates stacked into one (`lwail
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import shutil
 import sys
@@ -26,12 +25,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from lwail.buffer import ReplayBuffer, to_device
+from lwail.buffer import ReplayBuffer, SeedBuffers, to_device
 from lwail.config import COMPILE_MIN_UPDATES, OffPolicyConfig
 from lwail.evaluation import evaluate
 from lwail.profiling import Stopwatch
 from lwail.progress import Progress
-from lwail.rewards import RewardSource
+from lwail.rewards import RewardSource, SeedRewards
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
 from lwail.stacked import StackedTD3
 from lwail.tasks import get_task
@@ -104,7 +103,9 @@ class Agents(Protocol):
         (K, obs) `obs` (the loop's acting, all seeds at once)."""
         ...
 
-    def update(self, batches: Sequence[Batch]) -> list[dict[str, torch.Tensor]]: ...
+    def update(self, batch: Batch) -> list[dict[str, torch.Tensor]]:
+        """One TD3 update of every seed, seed k on row k of the (K, B, ...) `batch`."""
+        ...
 
 
 class SingleAgent:
@@ -120,8 +121,8 @@ class SingleAgent:
     def act_each(self, obs: torch.Tensor) -> torch.Tensor:
         return self.agent.act(obs[0])[None]
 
-    def update(self, batches: Sequence[Batch]) -> list[dict[str, torch.Tensor]]:
-        return [self.agent.update(batches[0])]
+    def update(self, batch: Batch) -> list[dict[str, torch.Tensor]]:
+        return [self.agent.update(batch.member(0))]
 
 
 def make_agent(config: OffPolicyConfig) -> TD3:
@@ -212,13 +213,16 @@ def train_seeds(
     task = get_task(config.task)
     device = torch.device(config.device)
     eager = rewards[0].learned and config.relabel == "eager"
+    capacity = min(config.td3.buffer_size, config.total_steps)
+    buffers = SeedBuffers(len(configs), task.obs_dim, task.act_dim, capacity, device)
+    sources = SeedRewards(rewards)
     seeds = []
-    for c, reward, run, generator in zip(configs, rewards, runs, agents.generators, strict=True):
+    for c, reward, run, generator, buffer in zip(
+        configs, rewards, runs, agents.generators, buffers.buffers, strict=True
+    ):
         env = task.make_env()
         env = env_wrapper(env) if env_wrapper is not None else env
         env.action_space.seed(c.seed)
-        capacity = min(c.td3.buffer_size, c.total_steps)
-        buffer = ReplayBuffer(task.obs_dim, task.act_dim, capacity, device)
         rng = np.random.default_rng(c.seed)
         stats_log = TrainStats(run, "TD3 update")
         eval_env = task.make_env()
@@ -259,15 +263,19 @@ def train_seeds(
     for step in range(1, config.total_steps + 1):
         watch.step(step)
         actions = choose_actions(seeds, step, agents, device, max_action, watch)
-        for seed, action in zip(seeds, actions, strict=True):
-            collect(seed, step, action, eager, watch)
+        collect(seeds, buffers, sources, step, actions, eager, watch)
+        for seed in seeds:
+            update_reward(seed, step, eager, watch)
         if step >= config.learning_starts:
             with watch("reward"):
-                batches = [sample(seed, config.td3.batch_size, eager) for seed in seeds]
+                batch = buffers.sample(config.td3.batch_size, agents.generators, learned=eager)
+                if not eager:
+                    batch = dataclasses.replace(batch, rewards=sources.batch_rewards(batch))
             with watch("td3"):
-                infos = agents.update(batches)
-            for seed, batch, info in zip(seeds, batches, infos, strict=True):
-                seed.stats_log.add({**info, "train/reward": batch.rewards.mean()})
+                infos = agents.update(batch)
+            mean_rewards = batch.rewards.mean(-1)
+            for k, (seed, info) in enumerate(zip(seeds, infos, strict=True)):
+                seed.stats_log.add({**info, "train/reward": mean_rewards[k]})
         for seed in seeds:
             seed.stats_log.step(step)
 
@@ -312,29 +320,49 @@ def choose_actions(
         ]
 
 
-def collect(seed: Seed, step: int, action: np.ndarray, eager: bool, watch: Stopwatch) -> None:
-    """One env step of one seed with `action`: store it, let the reward source see it and
-    update itself when due."""
-    obs = seed.obs
-    assert obs is not None
+def collect(
+    seeds: Sequence[Seed],
+    buffers: SeedBuffers,
+    sources: SeedRewards,
+    step: int,
+    actions: Sequence[np.ndarray],
+    eager: bool,
+    watch: Stopwatch,
+) -> None:
+    """One env step of every seed with its action: store the K transitions (one write), let the
+    reward sources see them, and end the episodes that ended."""
     with watch("env"):
-        next_obs, env_reward, terminated, truncated, info = seed.env.step(action)
-    if not (np.all(np.isfinite(next_obs)) and math.isfinite(env_reward)):
+        outcomes = [seed.env.step(a) for seed, a in zip(seeds, actions, strict=True)]
+    next_obs = np.stack([outcome[0] for outcome in outcomes])
+    env_rewards = np.array([outcome[1] for outcome in outcomes], dtype=np.float64)
+    if not (np.all(np.isfinite(next_obs)) and np.all(np.isfinite(env_rewards))):
         raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
-    index = seed.buffer.position
-    obs_t, next_obs_t = seed.buffer.add(obs, action, env_reward, next_obs, terminated)
-    pair = obs_t[None], next_obs_t[None]
+    index = buffers.position
+    obs_t, next_obs_t = buffers.add(
+        np.stack([seed.obs for seed in seeds]),  # type: ignore[misc]
+        np.stack(actions),
+        env_rewards,
+        next_obs,
+        [outcome[2] for outcome in outcomes],
+    )
     if eager:  # the straightforward path: score each transition as it is collected
-        seed.buffer.learned_rewards[index] = seed.reward.pair_rewards(*pair)[0]
+        for k, seed in enumerate(seeds):
+            pair = obs_t[k : k + 1], next_obs_t[k : k + 1]
+            seed.buffer.learned_rewards[index] = seed.reward.pair_rewards(*pair)[0]
     with watch("reward"):
-        seed.reward.observe(index, *pair)
-    seed.episode_return += float(info.get(TRUE_REWARD, env_reward))
-    seed.obs = next_obs
-    if terminated or truncated:
-        seed.stats_log.episode(seed.episode_return)
-        seed.episode_return = 0.0
-        seed.obs, _ = seed.env.reset()
+        sources.observe(index, obs_t, next_obs_t)
+    for seed, (obs, env_reward, terminated, truncated, info) in zip(seeds, outcomes, strict=True):
+        seed.episode_return += float(info.get(TRUE_REWARD, env_reward))
+        seed.obs = obs
+        if terminated or truncated:
+            seed.stats_log.episode(seed.episode_return)
+            seed.episode_return = 0.0
+            seed.obs, _ = seed.env.reset()
 
+
+def update_reward(seed: Seed, step: int, eager: bool, watch: Stopwatch) -> None:
+    """The seed's reward source updates itself when due (LWAIL: the critic, every
+    `update_every` steps); the eager path then relabels the whole buffer."""
     with watch("critic"):
         update_info = seed.reward.after_step(step, seed.buffer)
     if update_info:
@@ -343,15 +371,6 @@ def collect(seed: Seed, step: int, action: np.ndarray, eager: bool, watch: Stopw
         if eager:
             with watch("relabel"):
                 seed.buffer.relabel(seed.reward.pair_rewards)
-
-
-def sample(seed: Seed, batch_size: int, eager: bool) -> Batch:
-    """A replay batch of the seed, rewarded by its reward source (lazily: the current reward
-    of each sampled pair), or by the rewards eager relabelling stored."""
-    batch = seed.buffer.sample(batch_size, seed.generator, learned=eager)
-    if eager:
-        return batch
-    return dataclasses.replace(batch, rewards=seed.reward.batch_rewards(batch))
 
 
 def mean_stats(stats: Sequence[dict[str, float]]) -> dict[str, float]:

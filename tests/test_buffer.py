@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lwail.buffer import ReplayBuffer
+from lwail.buffer import ReplayBuffer, SeedBuffers
 
 
 def transition(i: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]:
@@ -54,3 +54,28 @@ def test_relabelling_fills_the_learned_rewards_and_leaves_the_env_rewards():
     torch.testing.assert_close(env.rewards, 10 * slots)
     scored = buffer.sample(32, generator.manual_seed(1), reward_fn=lambda o, n: o[:, 1])
     torch.testing.assert_close(scored.rewards, slots + 0.5)
+
+
+def test_seed_buffers_store_each_seeds_rows_and_sample_as_each_buffer_would():
+    buffers = SeedBuffers(3, 3, 2, capacity=8, device="cpu")
+    for i in range(10):  # seed k's transition i is transition(100 * k + i), around the ring
+        rows = [transition(100 * k + i) for k in range(3)]
+        fields = [np.stack([row[f] for row in rows]) for f in range(5)]
+        obs_t, next_obs_t = buffers.add(*fields)
+        torch.testing.assert_close(obs_t, torch.as_tensor(fields[0]))
+        torch.testing.assert_close(next_obs_t, torch.as_tensor(fields[3]))
+    alone = ReplayBuffer(3, 2, capacity=8, device="cpu")  # seed 2's, filled on its own
+    for i in range(10):
+        alone.add(*transition(200 + i))
+    assert torch.equal(buffers.buffers[2].storage, alone.storage)
+    assert [(b.size, b.position) for b in buffers.buffers] == [(8, 2)] * 3
+
+    batch = buffers.sample(16, [torch.Generator().manual_seed(k) for k in range(3)])
+    assert batch.obs.shape == (3, 16, 3) and batch.rewards.shape == (3, 16)
+    for k, buffer in enumerate(buffers.buffers):
+        own = buffer.sample(16, torch.Generator().manual_seed(k))
+        member = batch.member(k)
+        for field in ("obs", "actions", "rewards", "next_obs", "terminated", "index"):
+            assert torch.equal(getattr(member, field), getattr(own, field)), field
+    # the seeds' rows stayed apart: seed k's rewards are 10 (100 k + i)
+    assert (batch.rewards[1] >= 1000).all() and (batch.rewards[1] < 2000).all()

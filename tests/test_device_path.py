@@ -10,6 +10,7 @@ update (plain, compiled, stacked) and the train-stats accumulation.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -18,13 +19,14 @@ import numpy as np
 import pytest
 import torch
 
-from lwail.buffer import ReplayBuffer
+from lwail.buffer import SeedBuffers
 from lwail.config import CriticConfig
 from lwail.icvf import ICVF, GoalSampler, ICVFConfig, Phi
-from lwail.rewards import WassersteinReward
+from lwail.rewards import SeedRewards, WassersteinReward
 from lwail.runs import Run, TrainStats
 from lwail.stacked import StackedTD3
-from lwail.td3 import TD3, Batch, CompileMode, TD3Config
+from lwail.td3 import TD3, CompileMode, TD3Config
+from lwail.trainer import Agents, SingleAgent
 
 HOST_READS = ("item", "tolist", "numpy", "__bool__", "__float__", "__int__", "__index__")
 
@@ -88,21 +90,17 @@ def make_td3(seed: int, compile_mode: CompileMode | None = None) -> TD3:
     )
 
 
-def filled_buffer(rng: np.random.Generator) -> ReplayBuffer:
-    buffer = ReplayBuffer(4, 2, 100, "cpu")
-    for _ in range(64):
-        obs = rng.normal(size=4).astype(np.float32)
-        buffer.add(obs, rng.uniform(-1, 1, 2), 1.0, obs + 0.1, False)
-    return buffer
+def transitions(rng: np.random.Generator, count: int) -> tuple[np.ndarray, ...]:
+    """`count` seeds' transitions, one each: (K, obs), (K, act), (K,), (K, obs), K flags."""
+    obs = rng.normal(size=(count, 4)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (count, 2))
+    return obs, actions, np.full(count, 0.5), obs + 0.1, np.zeros(count, dtype=bool)
 
 
-@pytest.mark.parametrize("compile_mode", [None, "default"])
-def test_store_sample_score_update_and_log_make_no_host_read(monkeypatch, tmp_path, compile_mode):
-    rng = np.random.default_rng(0)
-    buffer = filled_buffer(rng)
+def wasserstein(encoder: Phi, rng: np.random.Generator) -> WassersteinReward:
     expert = rng.normal(size=(20, 4)).astype(np.float32)
-    reward = WassersteinReward(
-        encoder=Phi(4).requires_grad_(False),
+    return WassersteinReward(
+        encoder=copy.deepcopy(encoder),
         config=CriticConfig(),
         expert_obs=expert,
         expert_next_obs=expert + 0.1,
@@ -112,33 +110,50 @@ def test_store_sample_score_update_and_log_make_no_host_read(monkeypatch, tmp_pa
         cache_capacity=100,
         score_whole_batch=True,  # what a GPU does
     )
-    for i in range(buffer.size):
-        reward.observe(i, buffer.obs[i : i + 1], buffer.next_obs[i : i + 1])
-    agent = make_td3(0, compile_mode)
-    seeds = [make_td3(1), make_td3(2)]
-    stacked = StackedTD3(seeds, [s.generator for s in seeds])  # type: ignore[misc]
-    generator = torch.Generator().manual_seed(3)
-    stats = TrainStats(Run(tmp_path / "run", "lwail", {}), "TD3 update")
 
-    def scored_batch() -> Batch:
-        batch = buffer.sample(32, generator)
-        return dataclasses.replace(batch, rewards=reward.batch_rewards(batch))
 
-    # compiling may read; the compiled steps not. Warmed up on batches laid out as the loop's
-    # (a scored batch's rewards are their own tensor, not a view of the sampled rows).
-    for _ in range(agent.config.policy_delay):
-        agent.update(scored_batch())
+@pytest.mark.parametrize("compile_mode", [None, "default"])
+def test_store_sample_score_update_and_log_make_no_host_read(monkeypatch, tmp_path, compile_mode):
+    """The loop's step for one seed (its TD3 plain or compiled) and for two stacked."""
+    rng = np.random.default_rng(0)
+    encoder = Phi(4).requires_grad_(False)
+    single = SingleAgent(make_td3(0, compile_mode))
+    members = [make_td3(1), make_td3(2)]
+    stacked = StackedTD3(members, [m.generator for m in members])  # type: ignore[misc]
+    loops = []
+    for agents, count in ((single, 1), (stacked, 2)):
+        buffers = SeedBuffers(count, 4, 2, 100, "cpu")
+        sources = SeedRewards([wasserstein(encoder, rng) for _ in range(count)])
+        assert sources.shared_encoder is not None  # the seeds' phi is embedded once per step
+        for _ in range(64):
+            index = buffers.position
+            sources.observe(index, *buffers.add(*transitions(rng, count)))
+        stats = [
+            TrainStats(Run(tmp_path / f"{count}-{k}", "lwail", {}), "TD3") for k in range(count)
+        ]
+        loops.append((agents, buffers, sources, stats))
+
+    def step(agents: Agents, buffers: SeedBuffers, sources: SeedRewards, stats: list) -> None:
+        index = buffers.position
+        sources.observe(index, *buffers.add(*transitions(rng, len(stats))))
+        batch = buffers.sample(32, agents.generators)
+        batch = dataclasses.replace(batch, rewards=sources.batch_rewards(batch))
+        mean_rewards = batch.rewards.mean(-1)
+        for k, info in enumerate(agents.update(batch)):
+            stats[k].add({**info, "train/reward": mean_rewards[k]})
+
+    # compiling may read; the compiled steps not (warmed up on batches laid out as the loop's)
+    for _ in range(single.agent.config.policy_delay):
+        step(*loops[0])
     with no_host_reads(monkeypatch):
         for _ in range(4):
-            obs = rng.normal(size=4).astype(np.float32)
-            index = buffer.position
-            obs_t, next_obs_t = buffer.add(obs, rng.uniform(-1, 1, 2), 0.5, obs + 0.1, False)
-            reward.observe(index, obs_t[None], next_obs_t[None])
-            batch = scored_batch()
-            info = agent.update(batch)
-            stats.add({**info, "train/reward": batch.rewards.mean()})
-            stacked.update([buffer.sample(32, generator), buffer.sample(32, generator)])
-    assert len(stats.means["td3/critic_loss"]) == 4 and len(stats.means["td3/actor_loss"]) == 2
+            for loop in loops:
+                step(*loop)
+    warmup = single.agent.config.policy_delay
+    for (_, _, _, stats), updates in zip(loops, (warmup + 4, 4), strict=True):
+        for log in stats:
+            assert len(log.means["td3/critic_loss"]) == updates
+            assert len(log.means["td3/actor_loss"]) == updates // 2
 
 
 def test_icvf_steps_make_no_host_read(monkeypatch):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 
@@ -14,7 +15,7 @@ from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
 from lwail.encoders import Identity
 from lwail.methods import get_method, run_method, run_method_seeds
-from lwail.rewards import WassersteinReward
+from lwail.rewards import SeedRewards, WassersteinReward
 from lwail.td3 import TD3
 from lwail.trainer import compile_mode
 
@@ -184,6 +185,23 @@ def test_scales_change_budgets_not_the_algorithm():
     assert set(SCALES["quick"]) <= {"total_steps", "icvf_steps", "pwdice.epochs"}
 
 
+def small_source(
+    encoder: torch.nn.Module, rng: np.random.Generator, **options
+) -> WassersteinReward:
+    """LWAIL's reward on 3-d states with this encoder, 50 made-up expert pairs."""
+    expert = rng.normal(1.0, 1.0, (50, 3)).astype(np.float32)
+    return WassersteinReward(
+        encoder=encoder,
+        config=CriticConfig(),
+        expert_obs=expert,
+        expert_next_obs=expert + 0.1,
+        learning_starts=50,
+        device="cpu",
+        generator=torch.Generator(),
+        **options,
+    )
+
+
 @pytest.mark.parametrize("score_whole_batch", [False, True])
 def test_cached_embeddings_score_batches_like_encoding_them(score_whole_batch: bool):
     torch.manual_seed(0)
@@ -191,22 +209,8 @@ def test_cached_embeddings_score_batches_like_encoding_them(score_whole_batch: b
 
     phi = Phi(3).requires_grad_(False)
     rng = np.random.default_rng(0)
-    expert = rng.normal(1.0, 1.0, (50, 3)).astype(np.float32)
-    common = dict(
-        encoder=phi,
-        config=CriticConfig(),
-        expert_obs=expert,
-        expert_next_obs=expert + 0.1,
-        learning_starts=50,
-        device="cpu",
-    )
-    cached = WassersteinReward(
-        **common,
-        generator=torch.Generator(),
-        cache_capacity=100,
-        score_whole_batch=score_whole_batch,
-    )
-    plain = WassersteinReward(**common, generator=torch.Generator())
+    cached = small_source(phi, rng, cache_capacity=100, score_whole_batch=score_whole_batch)
+    plain = small_source(phi, rng)
     plain.critic.load_state_dict(cached.critic.state_dict())
     buffer = ReplayBuffer(3, 1, 100, "cpu")
     for _ in range(100):
@@ -223,6 +227,35 @@ def test_cached_embeddings_score_batches_like_encoding_them(score_whole_batch: b
     after = cached.batch_rewards(batch)
     assert torch.all(after != before)
     torch.testing.assert_close(after, plain.batch_rewards(batch))
+
+
+def test_seeds_sharing_a_phi_embed_their_transitions_in_one_pass_with_the_same_result():
+    from lwail.icvf import Phi
+
+    torch.manual_seed(0)
+    phi = Phi(3).requires_grad_(False)
+    rng = np.random.default_rng(0)
+
+    def source(encoder: torch.nn.Module) -> WassersteinReward:
+        return small_source(encoder, rng, cache_capacity=20)
+
+    shared = SeedRewards([source(copy.deepcopy(phi)) for _ in range(3)])
+    alone = [source(copy.deepcopy(phi)) for _ in range(3)]
+    assert shared.shared_encoder is not None
+    for index in range(20):
+        obs = torch.as_tensor(rng.normal(size=(3, 3)), dtype=torch.float32)
+        shared.observe(index, obs, obs + 0.1)
+        for k, own in enumerate(alone):
+            own.observe(index, obs[k : k + 1], obs[k : k + 1] + 0.1)
+    for together, own in zip(shared.sources, alone, strict=True):
+        assert isinstance(together, WassersteinReward)
+        torch.testing.assert_close(together.phi_obs, own.phi_obs)
+        torch.testing.assert_close(together.phi_next_obs, own.phi_next_obs)
+    assert not torch.allclose(alone[0].phi_obs, alone[1].phi_obs)  # each seed its own rows
+    # Encoders that differ (a seed-trained phi, an online one) embed seed by seed.
+    other = Phi(3).requires_grad_(False)
+    assert SeedRewards([source(phi), source(other)]).shared_encoder is None
+    assert SeedRewards([source(phi), source(Identity(3))]).shared_encoder is None
 
 
 def test_seeds_batched_in_one_process_follow_their_separate_runs(tmp_path, first_run):

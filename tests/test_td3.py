@@ -182,7 +182,7 @@ def test_stacked_seeds_update_as_their_separate_agents_do(
     stacked = StackedTD3(to_stack, [a.generator for a in to_stack])
     for step in range(20):  # seed k gets its own batches; 20 updates = 10 actor steps
         batches = [batch(100 * k + step) for k in range(len(seeds))]
-        infos = stacked.update(batches)
+        infos = stacked.update(Batch.stack(batches))
         for k, agent_k in enumerate(alone):
             expected = agent_k.update(batches[k])
             assert infos[k].keys() == expected.keys()
