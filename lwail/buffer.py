@@ -108,7 +108,7 @@ class ReplayBuffer:
         rewards (`learned=True`) or the env's."""
         index = torch.randint(0, self.size, (batch_size,), generator=generator, device=self.device)
         obs, actions, next_obs, env_rewards, terminated, stored = columns(
-            self.storage[index], self.obs_dim, self.act_dim
+            self.storage.index_select(0, index), self.obs_dim, self.act_dim
         )
         if reward_fn is not None:
             with torch.no_grad():
@@ -149,7 +149,9 @@ class SeedBuffers:
             ReplayBuffer(obs_dim, act_dim, capacity, device, storage=self.storage[k])
             for k in range(count)
         ]
-        self.seed_index = torch.arange(count, device=self.device)[:, None]
+        # seed k's row i is row k * capacity + i of the flattened storage
+        self.flat_storage = self.storage.view(count * capacity, -1)
+        self.seed_offsets = torch.arange(count, device=self.device)[:, None] * capacity
 
     @property
     def position(self) -> int:
@@ -186,8 +188,10 @@ class SeedBuffers:
                 for g in generators
             ]
         )
+        # index_select: half the host time of advanced indexing
+        rows = self.flat_storage.index_select(0, (index + self.seed_offsets).view(-1))
         obs, actions, next_obs, env_rewards, terminated, stored = columns(
-            self.storage[self.seed_index, index], self.obs_dim, self.act_dim
+            rows.view(*index.shape, -1), self.obs_dim, self.act_dim
         )
         rewards = stored if learned else env_rewards
         return Batch(obs, actions, rewards, next_obs, terminated, index)
@@ -212,5 +216,6 @@ def transition_rows(
 ) -> np.ndarray:
     """(N, width) float32 rows of N transitions; the learned reward is 0 until a learner on the
     eager path scores it."""
-    scalars = np.stack([rewards, np.asarray(terminated, dtype=np.float32), np.zeros(len(obs))], 1)
-    return np.concatenate([obs, actions, next_obs, scalars], axis=1, dtype=np.float32)
+    flags = np.asarray(terminated)[:, None]
+    scalars = [rewards[:, None], flags, np.zeros((len(obs), 1))]
+    return np.concatenate([obs, actions, next_obs, *scalars], axis=1, dtype=np.float32)
