@@ -114,7 +114,8 @@ def main() -> int:
         f"{args.method} on {args.task}, smoke scale, seeds {args.seeds}"
         f"{' batched' if len(seeds) > 1 else ''}: {new_name} against {base_commit[:7]}"
     )
-    report = "\n".join([header, *lines]) + "\n"
+    command = "python bench/same_results.py " + " ".join(sys.argv[1:])
+    report = "\n".join([f"$ {command}", header, *lines]) + "\n"
     print(report, end="")
     if args.out:
         write_text(Path(args.out), report)
