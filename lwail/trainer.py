@@ -7,7 +7,8 @@ ends are not terminals: TD3 bootstraps through them. Evaluations at step 0 and e
 
 The loop runs K seeds in lockstep: K = 1 for a plain run (`train_off_policy`), or several in
 one process (`train_off_policy_seeds`, `lwail train --seeds`), each with its own env, noise,
-buffer, reward source and run folder, their TD3 updates stacked into one (`lwail.stacked`).
+buffer, reward source and run folder: their buffers one tensor (`lwail.buffer.SeedBuffers`),
+their TD3 updates stacked into one (`lwail.stacked`).
 """
 
 from __future__ import annotations
