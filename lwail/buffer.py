@@ -188,7 +188,7 @@ class SeedBuffers:
                 for g in generators
             ]
         )
-        # index_select: half the host time of advanced indexing
+        # index_select: less host time per call than advanced indexing
         rows = self.flat_storage.index_select(0, (index + self.seed_offsets).view(-1))
         obs, actions, next_obs, env_rewards, terminated, stored = columns(
             rows.view(*index.shape, -1), self.obs_dim, self.act_dim
