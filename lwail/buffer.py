@@ -49,8 +49,7 @@ class ReplayBuffer:
         `SeedBuffers`); by default a fresh one."""
         self.capacity, self.device = capacity, torch.device(device)
         self.obs_dim, self.act_dim = obs_dim, act_dim
-        # the columns: obs | action | next obs | reward, terminated, learned reward
-        shape = (capacity, 2 * obs_dim + act_dim + 3)
+        shape = (capacity, row_width(obs_dim, act_dim))
         if storage is None:
             storage = torch.zeros(shape, dtype=torch.float32, device=self.device)
         assert storage.shape == shape, (storage.shape, shape)
@@ -142,9 +141,8 @@ class SeedBuffers:
     ) -> None:
         self.device = torch.device(device)
         self.obs_dim, self.act_dim = obs_dim, act_dim
-        self.storage = torch.zeros(
-            count, capacity, 2 * obs_dim + act_dim + 3, dtype=torch.float32, device=self.device
-        )
+        width = row_width(obs_dim, act_dim)
+        self.storage = torch.zeros(count, capacity, width, dtype=torch.float32, device=self.device)
         self.buffers = [
             ReplayBuffer(obs_dim, act_dim, capacity, device, storage=self.storage[k])
             for k in range(count)
@@ -152,6 +150,7 @@ class SeedBuffers:
         # seed k's row i is row k * capacity + i of the flattened storage
         self.flat_storage = self.storage.view(count * capacity, -1)
         self.seed_offsets = torch.arange(count, device=self.device)[:, None] * capacity
+        self.obs, _, self.next_obs, *_ = columns(self.storage, obs_dim, act_dim)
 
     @property
     def position(self) -> int:
@@ -173,8 +172,7 @@ class SeedBuffers:
         self.storage[:, i] = to_device(rows, self.device)
         for buffer in self.buffers:
             buffer.advance()
-        stored = self.storage[:, i]
-        return stored[:, : self.obs_dim], stored[:, self.obs_dim + self.act_dim : -3]
+        return self.obs[:, i], self.next_obs[:, i]
 
     def sample(
         self, batch_size: int, generators: Sequence[torch.Generator], learned: bool = False
@@ -195,6 +193,12 @@ class SeedBuffers:
         )
         rewards = stored if learned else env_rewards
         return Batch(obs, actions, rewards, next_obs, terminated, index)
+
+
+def row_width(obs_dim: int, act_dim: int) -> int:
+    """A stored transition's width; its columns: obs | action | next obs | reward, terminated,
+    learned reward."""
+    return 2 * obs_dim + act_dim + 3
 
 
 def columns(

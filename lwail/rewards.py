@@ -260,6 +260,8 @@ class SeedRewards:
     def __init__(self, sources: Sequence[RewardSource]) -> None:
         self.sources = list(sources)
         self.shared_encoder = shared_encoder(self.sources)
+        # with a shared encoder every source is a caching WassersteinReward (`shared_encoder`)
+        self.caching = [s for s in self.sources if isinstance(s, WassersteinReward)]
 
     def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
         """Seed k's new transition, rows k of the (K, obs) `obs` and `next_obs`, was stored at
@@ -268,10 +270,9 @@ class SeedRewards:
             for k, source in enumerate(self.sources):
                 source.observe(index, obs[k : k + 1], next_obs[k : k + 1])
             return
-        count = len(self.sources)
+        count = len(self.caching)
         phi = embed(self.shared_encoder, torch.cat([obs, next_obs]))
-        for k, source in enumerate(self.sources):
-            assert isinstance(source, WassersteinReward)
+        for k, source in enumerate(self.caching):
             source.store_embeddings(index, phi[k], phi[count + k])
 
     def batch_rewards(self, batch: Batch) -> Tensor:

@@ -191,7 +191,6 @@ class Seed:
     env: gym.Env
     eval_env: gym.Env
     rng: np.random.Generator
-    generator: torch.Generator
     buffer: ReplayBuffer
     stats_log: TrainStats
     obs: np.ndarray | None
@@ -218,16 +217,14 @@ def train_seeds(
     buffers = SeedBuffers(len(configs), task.obs_dim, task.act_dim, capacity, device)
     sources = SeedRewards(rewards)
     seeds = []
-    for c, reward, run, generator, buffer in zip(
-        configs, rewards, runs, agents.generators, buffers.buffers, strict=True
-    ):
+    for c, reward, run, buffer in zip(configs, rewards, runs, buffers.buffers, strict=True):
         env = task.make_env()
         env = env_wrapper(env) if env_wrapper is not None else env
         env.action_space.seed(c.seed)
         rng = np.random.default_rng(c.seed)
         stats_log = TrainStats(run, "TD3 update")
         eval_env = task.make_env()
-        seeds.append(Seed(c, reward, run, env, eval_env, rng, generator, buffer, stats_log, None))
+        seeds.append(Seed(c, reward, run, env, eval_env, rng, buffer, stats_log, None))
     max_action = float(seeds[0].env.action_space.high[0])
 
     def policy(k: int) -> Callable[[np.ndarray], np.ndarray]:
