@@ -6,7 +6,9 @@ updates every 4000 steps, pseudo-rewards), with TD3's and the critic's hidden la
 and Python. On a GPU the update is one CUDA-graph replay and every other piece is a handful of
 small kernels, each costing the host more than the same op on CPU, so the rates measured here
 bound what the GPU path can reach with a host as fast as this one, whatever the GPU: one run,
-and `--seeds` seeds in one process (whose envs, acting and scoring run seed after seed).
+and `--seeds` seeds in one process (whose envs step one after another). The critic
+scores whole batches, as on a GPU (`lwail.rewards.WassersteinReward`), not only the pairs it
+has not scored, as on CPU.
 
 Rounds alternate the two loops; the medians are reported.
 
@@ -51,7 +53,9 @@ def main() -> int:
         for r in range(1, args.rounds + 1):
             loops = {}
             for seeds in (1, args.seeds):
-                loops[seeds] = lwail_loop(args.steps, Path(tmp), seeds=seeds, overrides=TINY)
+                loops[seeds] = lwail_loop(
+                    args.steps, Path(tmp), seeds=seeds, overrides=TINY, score_whole_batch=True
+                )
                 rate = loops[seeds]["steps_per_s"]
                 print(f"round {r}: {seeds} seed(s): {rate:.1f} env steps/s summed", flush=True)
             rounds.append(loops)

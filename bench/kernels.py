@@ -9,6 +9,10 @@
 - `td3 update`: TD3's update on Hopper-sized random batches with the hand-written gradients of
   `lwail.backprop` (the default) beside autograd's; compiled beside eager; and the update of 5
   seeds stacked (`lwail.stacked`), compiled beside eager.
+- `scoring`: 5 seeds' replay batches scored whole from their cached embeddings, as on a GPU:
+  each seed's source on its own batch, beside the 5 in one pass through the stacked critics
+  (`lwail.rewards.SeedRewards`); with the paper's critic and with a 16-unit one, which leaves
+  what the ops cost the host.
 
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
 a change of machine load during the run biases them less.
@@ -25,13 +29,18 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from lwail.buffer import SeedBuffers  # noqa: E402
+from lwail.config import CriticConfig  # noqa: E402
 from lwail.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
+from lwail.icvf import Phi  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
+from lwail.rewards import SeedRewards, WassersteinReward  # noqa: E402
 from lwail.runs import git_commit  # noqa: E402
 from lwail.stacked import StackedTD3  # noqa: E402
 from lwail.td3 import TD3, Batch, CompileMode, TD3Config  # noqa: E402
@@ -169,6 +178,50 @@ def compiled_stacked_update(rounds: int) -> dict[str, float]:
     return td3_updates(stacked(None), stacked("default"), max(rounds // 4, 3))
 
 
+def seed_scoring(rounds: int, hidden: tuple[int, ...], seeds: int = 5) -> dict[str, float]:
+    """Scoring `seeds` seeds' 256-pair batches from a 10k-transition buffer (about what the
+    throughput loop holds), seed by seed beside in one pass."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    capacity, phi = 10_000, Phi(11).requires_grad_(False)
+    expert = rng.normal(size=(1000, 11)).astype(np.float32)
+    sources = [
+        WassersteinReward(
+            encoder=phi,
+            config=CriticConfig(hidden=hidden),
+            expert_obs=expert,
+            expert_next_obs=expert,
+            learning_starts=1,
+            device="cpu",
+            generator=torch.Generator().manual_seed(k),
+            cache_capacity=capacity,
+            score_whole_batch=True,
+        )
+        for k in range(seeds)
+    ]
+    rewards = SeedRewards(sources)
+    assert rewards.score_together
+    buffers = SeedBuffers(seeds, 11, 3, capacity, "cpu")
+    for _ in range(capacity):
+        obs = rng.normal(size=(seeds, 11))
+        index = buffers.position
+        stored = buffers.add(obs, np.zeros((seeds, 3)), np.zeros(seeds), obs, [False] * seeds)
+        rewards.observe(index, *stored)
+    generators = [torch.Generator().manual_seed(k) for k in range(seeds)]
+    batches = [buffers.sample(256, generators, learned=False) for _ in range(20)]
+
+    def seed_by_seed() -> None:
+        for batch in batches:
+            torch.stack([s.batch_rewards(batch.member(k)) for k, s in enumerate(sources)])
+
+    def one_pass() -> None:
+        for batch in batches:
+            rewards.batch_rewards(batch)
+
+    result = alternate(seed_by_seed, one_pass, rounds, per_block=5)
+    return {key: value / 20 if key.endswith("_ms") else value for key, value in result.items()}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1)
@@ -181,6 +234,10 @@ def main() -> int:
     gradients = hand_gradients(args.rounds)
     compiled = compiled_update(args.rounds)
     compiled_stacked = compiled_stacked_update(args.rounds)
+    scoring = {
+        "paper critic": seed_scoring(args.rounds, CriticConfig().hidden),
+        "16-unit critic": seed_scoring(args.rounds, (16, 16)),
+    }
     lines = [
         f"critic step (4000 + 4000 pairs): plain penalty {critic['plain_ms']:.1f} ms, after the "
         f"first layer {critic['fast_ms']:.1f} ms: {critic['speedup']:.2f}x",
@@ -192,6 +249,11 @@ def main() -> int:
         f"{compiled['fast_ms']:.2f} ms: {compiled['speedup']:.2f}x",
         f"5 seeds stacked, one update: eager {compiled_stacked['plain_ms']:.2f} ms, compiled "
         f"{compiled_stacked['fast_ms']:.2f} ms: {compiled_stacked['speedup']:.2f}x",
+        *(
+            f"5 seeds' batches scored whole, {name}: seed by seed {r['plain_ms']:.3f} ms, one "
+            f"pass {r['fast_ms']:.3f} ms: {r['speedup']:.2f}x"
+            for name, r in scoring.items()
+        ),
     ]
     print("\n".join(lines))
     result = {
@@ -202,6 +264,7 @@ def main() -> int:
         "td3_update_hand_gradients": gradients,
         "td3_update_compiled": compiled,
         "stacked_update_compiled": compiled_stacked,
+        "seed_scoring_whole_batches": scoring,
         "commit": git_commit(),
         "torch": torch.__version__,
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),

@@ -49,6 +49,7 @@ from lwail.io import write_json, write_text  # noqa: E402
 from lwail.methods import get_method  # noqa: E402
 from lwail.nets import mlp  # noqa: E402
 from lwail.profiling import Stopwatch  # noqa: E402
+from lwail.rewards import WassersteinReward  # noqa: E402
 from lwail.runs import Run, git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
 from lwail.trainer import matmul_precision, train_off_policy, train_off_policy_seeds  # noqa: E402
@@ -65,12 +66,15 @@ def lwail_loop(
     device: str = "cpu",
     matmul_precision: str = "highest",
     overrides: dict[str, Any] | None = None,
+    score_whole_batch: bool | None = None,
 ) -> dict[str, Any]:
     """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times;
     with `seeds` > 1, that many seeds in one process (`train_off_policy_seeds`), whose rate is
     env steps per second summed over the seeds. `compile`: the config's field ('off' is what a
     paper run on CPU does, 'on' what one on a GPU does). On a GPU the section times are those
-    of the launches, not of the kernels. `overrides`: more config fields (dotted names)."""
+    of the launches, not of the kernels. `overrides`: more config fields (dotted names).
+    `score_whole_batch`: how the critic scores replay batches (default: as on `device`; True:
+    as on a GPU, `lwail.rewards.WassersteinReward`)."""
     from lwail.data.random import random_dataset
 
     task = get_task("hopper")
@@ -103,6 +107,10 @@ def lwail_loop(
     runs = [Run(workdir / f"run{seeds}-{c.seed}", "lwail", {}, force=True) for c in configs]
     assert method.reward is not None
     rewards = [method.reward(config, run) for config, run in zip(configs, runs, strict=True)]
+    if score_whole_batch is not None:
+        for reward in rewards:
+            assert isinstance(reward, WassersteinReward)
+            reward.score_whole_batch = score_whole_batch
     watch = Stopwatch(enabled=True, start_at=WARMUP + 1)
     if seeds == 1:
         train_off_policy(configs[0], rewards[0], runs[0], progress=False, watch=watch)

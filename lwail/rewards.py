@@ -17,7 +17,7 @@ from torch import Tensor, nn
 
 from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
-from lwail.critic import Critic, critic_loss, pseudo_reward
+from lwail.critic import Critic, StackedCritics, critic_loss, pseudo_reward
 from lwail.encoders import embed
 from lwail.io import write_with
 from lwail.td3 import Batch
@@ -253,8 +253,11 @@ class SeedRewards:
     seeing only its own seed's transitions and scoring only its own seed's batch.
 
     Where the K sources cache embeddings with one frozen encoder (LWAIL's seeds all embed with
-    the task's phi), the K new transitions of a step are embedded in one forward pass, not K:
-    the same numbers up to float rounding, at the host cost of one seed.
+    the task's phi), the K new transitions of a step are embedded in one forward pass, not K.
+    Where they also score whole batches (on a GPU), the K batches are scored in one pass too,
+    through the K critics stacked (`StackedCritics`): a handful of kernels per step, not K
+    times as many. Both give the same numbers up to float rounding, at the host cost of one
+    seed.
     """
 
     def __init__(self, sources: Sequence[RewardSource]) -> None:
@@ -262,6 +265,19 @@ class SeedRewards:
         self.shared_encoder = shared_encoder(self.sources)
         # with a shared encoder every source is a caching WassersteinReward (`shared_encoder`)
         self.caching = [s for s in self.sources if isinstance(s, WassersteinReward)]
+        self.score_together = (
+            self.shared_encoder is not None
+            and len(self.caching) > 1
+            and all(s.score_whole_batch for s in self.caching)
+            and StackedCritics.can_stack([s.critic for s in self.caching])
+        )
+        self.cached_phi_obs = [s.phi_obs for s in self.caching if s.phi_obs is not None]
+        self.cached_phi_next_obs = [
+            s.phi_next_obs for s in self.caching if s.phi_next_obs is not None
+        ]
+        # the K critics' weights stacked, rebuilt when one of them has updated since
+        self.stacked_critics: StackedCritics | None = None
+        self.stacked_versions: list[int] = []
 
     def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
         """Seed k's new transition, rows k of the (K, obs) `obs` and `next_obs`, was stored at
@@ -277,7 +293,21 @@ class SeedRewards:
 
     def batch_rewards(self, batch: Batch) -> Tensor:
         """(K, B) rewards of a (K, B, ...) batch, row k scored by seed k's source."""
+        if self.score_together and batch.index is not None:
+            return self._score_together(batch.index)
         return torch.stack([s.batch_rewards(batch.member(k)) for k, s in enumerate(self.sources)])
+
+    def _score_together(self, index: Tensor) -> Tensor:
+        """Seed k's current critic on its cached embeddings at row k of the (K, B) `index`."""
+        versions = [s.updates for s in self.caching]
+        if self.stacked_critics is None or versions != self.stacked_versions:
+            self.stacked_critics = StackedCritics([s.critic for s in self.caching])
+            self.stacked_versions = versions
+        phi_obs, phi_next_obs = (
+            torch.stack([cache.index_select(0, i) for cache, i in zip(caches, index, strict=True)])
+            for caches in (self.cached_phi_obs, self.cached_phi_next_obs)
+        )
+        return pseudo_reward(self.stacked_critics, phi_obs, phi_next_obs)
 
 
 def shared_encoder(sources: Sequence[RewardSource]) -> nn.Module | None:

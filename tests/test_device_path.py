@@ -125,6 +125,7 @@ def test_store_sample_score_update_and_log_make_no_host_read(monkeypatch, tmp_pa
         buffers = SeedBuffers(count, 4, 2, 100, "cpu")
         sources = SeedRewards([wasserstein(encoder, rng) for _ in range(count)])
         assert sources.shared_encoder is not None  # the seeds' phi is embedded once per step
+        assert sources.score_together == (count > 1)  # and their batches scored in one pass
         for _ in range(64):
             index = buffers.position
             sources.observe(index, *buffers.add(*transitions(rng, count)))

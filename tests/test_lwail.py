@@ -10,9 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from torch import Tensor
 
-from lwail.buffer import ReplayBuffer
+from lwail.buffer import ReplayBuffer, SeedBuffers
 from lwail.config import CriticConfig
+from lwail.critic import Critic
 from lwail.encoders import Identity
 from lwail.methods import get_method, run_method, run_method_seeds
 from lwail.rewards import SeedRewards, WassersteinReward
@@ -256,6 +258,48 @@ def test_seeds_sharing_a_phi_embed_their_transitions_in_one_pass_with_the_same_r
     other = Phi(3).requires_grad_(False)
     assert SeedRewards([source(phi), source(other)]).shared_encoder is None
     assert SeedRewards([source(phi), source(Identity(3))]).shared_encoder is None
+
+
+def test_seeds_scoring_whole_batches_score_them_in_one_pass_like_each_alone():
+    from lwail.icvf import Phi
+
+    torch.manual_seed(0)
+    phi = Phi(3).requires_grad_(False)
+    rng = np.random.default_rng(0)
+    # 3 seeds, each with its own critic (drawn from torch's generator) and embeddings
+    sources = [
+        small_source(copy.deepcopy(phi), rng, cache_capacity=40, score_whole_batch=True)
+        for _ in range(3)
+    ]
+    seeds = SeedRewards(sources)
+    assert seeds.score_together
+    buffers = SeedBuffers(3, 3, 1, 40, "cpu")
+    for _ in range(40):
+        obs = rng.normal(size=(3, 3)).astype(np.float32)
+        index = buffers.position
+        obs_t, next_t = buffers.add(obs, np.zeros((3, 1)), np.zeros(3), obs + 0.1, [False] * 3)
+        seeds.observe(index, obs_t, next_t)
+    generators = [torch.Generator().manual_seed(k) for k in range(3)]
+
+    def check() -> Tensor:
+        batch = buffers.sample(32, generators, learned=False)
+        together = seeds.batch_rewards(batch)
+        alone = torch.stack([s.batch_rewards(batch.member(k)) for k, s in enumerate(sources)])
+        torch.testing.assert_close(together, alone)
+        return together
+
+    first = check()
+    assert not torch.allclose(first[0], first[1])  # each seed scored by its own critic
+    # One seed's critic updates: the stacked critics follow it, the other seeds' rewards stay.
+    sources[1].fit(*buffers.buffers[1].recent(20), steps=5)
+    check()
+    # Seeds scoring only stale pairs (CPU), or critics of other shapes, score seed by seed.
+    assert not SeedRewards(
+        [small_source(phi, rng, cache_capacity=4) for _ in range(2)]
+    ).score_together
+    wide = small_source(phi, rng, cache_capacity=4, score_whole_batch=True)
+    wide.critic = Critic(phi.dim, (8,))
+    assert not SeedRewards([sources[0], wide]).score_together
 
 
 def test_seeds_batched_in_one_process_follow_their_separate_runs(tmp_path, first_run):
