@@ -8,7 +8,8 @@ base commit is checked out into a temporary git worktree; the other side is this
 
 Usage: python bench/ab_commits.py BASE [--new REV] [--seeds 1] [--tiny] [--steps 2000]
        [--rounds 3] [--threads 1] [--out bench/results/ab.json]
-`--tiny`: host_ceiling's 16-unit networks (what the host's work per step costs).
+`--tiny`: TD3 and the critic 16 units wide, as in host_ceiling (what the host's work per step
+costs); the encoder stays the paper's, which every commit's bench can build.
 """
 
 from __future__ import annotations

@@ -1,14 +1,14 @@
 """What one step of LWAIL's loop costs the host when the arithmetic is nearly free.
 
 The whole loop of `bench/throughput.py` (Hopper, the paper's schedule: warm-up phases, critic
-updates every 4000 steps, pseudo-rewards), with TD3's and the critic's hidden layers shrunk to
-16 units: what is left is the env, acting, storing, sampling, scoring, the update's op launches
-and Python. On a GPU the update is one CUDA-graph replay and every other piece is a handful of
-small kernels, each costing the host more than the same op on CPU, so the rates measured here
-bound what the GPU path can reach with a host as fast as this one, whatever the GPU: one run,
-and `--seeds` seeds in one process (whose envs step one after another). The critic
-scores whole batches, as on a GPU (`lwail.rewards.WassersteinReward`), not only the pairs it
-has not scored, as on CPU.
+updates every 4000 steps, pseudo-rewards), with TD3's, the critic's and the encoder's layers
+shrunk to 16 units: what is left is the env, acting, storing, sampling, scoring, the ops'
+launches and Python. On a GPU the update is one CUDA-graph replay and every other piece is a
+handful of small kernels, each costing the host more than the same op on CPU, so the rates
+measured here bound what the GPU path can reach with a host as fast as this one, whatever the
+GPU: one run, and `--seeds` seeds in one process (whose envs step one after another). The
+critic scores whole batches, as on a GPU (`lwail.rewards.WassersteinReward`), not only the
+pairs it has not scored, as on CPU.
 
 Rounds alternate the two loops; the medians are reported.
 
@@ -34,7 +34,10 @@ from lwail.io import write_json, write_text
 from lwail.runs import git_commit
 
 TINY = {"td3.hidden": (16, 16), "critic.hidden": (16, 16)}
-"""The shrunk networks; the batch (256), the encoder and the schedule are the paper's."""
+"""The shrunk networks (config fields); the batch (256) and the schedule are the paper's."""
+TINY_PHI = (16, 16)
+"""The shrunk encoder: the paper's phi is 256 wide, whose cached embeddings a whole batch's
+scoring gathers, work a GPU does in microseconds and a CPU in a large part of a millisecond."""
 
 
 def main() -> int:
@@ -54,7 +57,12 @@ def main() -> int:
             loops = {}
             for seeds in (1, args.seeds):
                 loops[seeds] = lwail_loop(
-                    args.steps, Path(tmp), seeds=seeds, overrides=TINY, score_whole_batch=True
+                    args.steps,
+                    Path(tmp),
+                    seeds=seeds,
+                    overrides=TINY,
+                    score_whole_batch=True,
+                    phi_hidden=TINY_PHI,
                 )
                 rate = loops[seeds]["steps_per_s"]
                 print(f"round {r}: {seeds} seed(s): {rate:.1f} env steps/s summed", flush=True)
@@ -74,7 +82,7 @@ def main() -> int:
             "sections_ms_per_iteration": per_iteration,
         }
         lines.append(
-            f"{seeds} seed(s), 16-unit networks: {rate:.1f} env steps/s summed, "
+            f"{seeds} seed(s), 16-unit networks and phi: {rate:.1f} env steps/s summed, "
             f"{1e3 * seeds / rate:.2f} ms per iteration: "
             + ", ".join(f"{k} {v:.2f}" for k, v in sorted(per_iteration.items()))
         )

@@ -11,8 +11,8 @@
   seeds stacked (`lwail.stacked`), compiled beside eager.
 - `scoring`: 5 seeds' replay batches scored whole from their cached embeddings, as on a GPU:
   each seed's source on its own batch, beside the 5 in one pass through the stacked critics
-  (`lwail.rewards.SeedRewards`); with the paper's critic and with a 16-unit one, which leaves
-  what the ops cost the host.
+  (`lwail.rewards.SeedRewards`); with the paper's critic and phi, and with both 16 units wide,
+  which leaves what the ops cost the host.
 
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
 a change of machine load during the run biases them less.
@@ -178,12 +178,14 @@ def compiled_stacked_update(rounds: int) -> dict[str, float]:
     return td3_updates(stacked(None), stacked("default"), max(rounds // 4, 3))
 
 
-def seed_scoring(rounds: int, hidden: tuple[int, ...], seeds: int = 5) -> dict[str, float]:
+def seed_scoring(
+    rounds: int, hidden: tuple[int, ...], phi_hidden: tuple[int, ...], seeds: int = 5
+) -> dict[str, float]:
     """Scoring `seeds` seeds' 256-pair batches from a 10k-transition buffer (about what the
     throughput loop holds), seed by seed beside in one pass."""
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    capacity, phi = 10_000, Phi(11).requires_grad_(False)
+    capacity, phi = 10_000, Phi(11, phi_hidden).requires_grad_(False)
     expert = rng.normal(size=(1000, 11)).astype(np.float32)
     sources = [
         WassersteinReward(
@@ -235,8 +237,8 @@ def main() -> int:
     compiled = compiled_update(args.rounds)
     compiled_stacked = compiled_stacked_update(args.rounds)
     scoring = {
-        "paper critic": seed_scoring(args.rounds, CriticConfig().hidden),
-        "16-unit critic": seed_scoring(args.rounds, (16, 16)),
+        "paper critic and phi": seed_scoring(args.rounds, CriticConfig().hidden, (256, 256)),
+        "16-unit critic and phi": seed_scoring(args.rounds, (16, 16), (16, 16)),
     }
     lines = [
         f"critic step (4000 + 4000 pairs): plain penalty {critic['plain_ms']:.1f} ms, after the "

@@ -67,6 +67,7 @@ def lwail_loop(
     matmul_precision: str = "highest",
     overrides: dict[str, Any] | None = None,
     score_whole_batch: bool | None = None,
+    phi_hidden: tuple[int, ...] = (256, 256),
 ) -> dict[str, Any]:
     """The whole LWAIL loop from step WARMUP + 1 to WARMUP + steps, with the section times;
     with `seeds` > 1, that many seeds in one process (`train_off_policy_seeds`), whose rate is
@@ -74,14 +75,15 @@ def lwail_loop(
     paper run on CPU does, 'on' what one on a GPU does). On a GPU the section times are those
     of the launches, not of the kernels. `overrides`: more config fields (dotted names).
     `score_whole_batch`: how the critic scores replay batches (default: as on `device`; True:
-    as on a GPU, `lwail.rewards.WassersteinReward`)."""
+    as on a GPU, `lwail.rewards.WassersteinReward`). `phi_hidden`: the encoder's layers (the
+    paper's ICVF phi by default)."""
     from lwail.data.random import random_dataset
 
     task = get_task("hopper")
     # Speed does not depend on the encoder's training or the expert's quality: a fresh phi of
     # the paper's shape and a small random dataset standing in as "expert" pairs.
     encoder_path = workdir / "phi.pt"
-    save_encoder(Phi(task.obs_dim), encoder_path, {"purpose": "benchmark"})
+    save_encoder(Phi(task.obs_dim, phi_hidden), encoder_path, {"purpose": "benchmark"})
     expert_id = random_dataset(task, size=2000, seed=1)
     method = get_method("lwail")
     configs = [
