@@ -44,6 +44,7 @@ bench: $(VENV)
 	$(PY) bench/throughput.py
 	$(PY) bench/kernels.py
 	$(PY) bench/host_ceiling.py
+	$(PY) bench/parallel_envs.py
 
 # A suite's grid (it resumes: complete runs are kept), then its report, as two steps so that
 # either failing stops make. SUITE_ARGS passes more options: SUITE_ARGS="--address auto".
