@@ -4,7 +4,7 @@ Why by hand: on CPU a TD3 update of 256-wide networks is a dozen matmuls near th
 peak, and autograd's work around them (graph nodes, gradient accumulation, a fresh buffer per
 intermediate) is a large part of the rest. Written out, the backward pass is the same matmuls
 and ReLU masks and gives the same numbers to float rounding (tests compare them with
-autograd's), with less around them: the update is 1.08x autograd's (`bench/kernels.py`, its
+autograd's), with less around them: the update is 1.09x autograd's (`bench/kernels.py`, its
 "TD3 update" line). Being tensor code without autograd, each gradient function compiles to one
 graph (`compile_mode`): on a GPU, one CUDA-graph replay.
 
