@@ -20,7 +20,7 @@ compile=on
 timeout 150 python3 bench/gpu_check.py --device cuda --updates 10 2>&1 | tee "$out/gpu-check.txt" \
     || compile=off
 # whether the 5 seeds' envs would step faster in parallel on this machine's cores (seconds)
-python3 bench/parallel_envs.py --out "$out" || true
+python3 bench/parallel_envs.py --steps 1000 --out "$out" || true
 # about 8 minutes in all with the check (an estimate: not run yet), within one device call: so
 # without the TF32 pair (two more warm-ups). The bench writes throughput-cuda.log itself.
 python3 bench/throughput.py --device cuda --compile "$compile" --steps 50000 --peer-steps 2500 \
