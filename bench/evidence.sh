@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# Issue 24's evidence grid (suites/evidence.toml) at quick scale, seed 0, one run at a time.
-# Usage: bash bench/evidence.sh ROW:TASK [ROW:TASK ...]    e.g. lwail:halfcheetah td3:ant
-#   ROW is a row's slug (lwail, td3, lwail-difference-input, pw-dice, ...: `lwail suite run
-#   evidence --dry-run` lists them). Run two of these at once to use both cores.
-# Each task's data is made once in the project's data home (.cache/, not committed): 1M random
-# transitions and 10 stochastic episodes of the RL Zoo expert in ../shared (the release's rule
-# then imitates the best of them). Runs land in results/evidence/quick/ROW/TASK/seed0/, their
-# console logs (progress-bar frames dropped) in results/evidence/logs/. OUT=DIR writes elsewhere.
+# Issue 24's evidence grid (suites/evidence.toml) at quick scale, seed 0, through the suite runner.
+# Usage: bash bench/evidence.sh TASKS ROWS     e.g. halfcheetah,walker2d lwail,td3
+#   ROWS are row slugs (`lwail suite run evidence --dry-run` lists them); JOBS=2 runs at once
+#   (default 2, one core and one torch thread each). A rerun keeps complete runs.
+# Each task's data is made once in the data home (.cache/, not committed): 1M random transitions
+# and 10 stochastic episodes of the RL Zoo expert in ../shared (the release's rule then imitates
+# the best of them). Runs land in results/evidence/quick/ROW/TASK/seed0/, the console logs
+# (progress-bar frames dropped) in results/evidence/logs/. OUT=DIR writes elsewhere.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 LWAIL=${LWAIL:-.venv/bin/lwail}
@@ -15,6 +15,7 @@ OUT=${OUT:-results}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 logs=$OUT/evidence/logs
 mkdir -p "$logs"
+tasks=$1 rows=$2
 
 expert_zip() {
   case $1 in
@@ -26,26 +27,18 @@ expert_zip() {
   esac
 }
 
-data_for() {
-  local task=$1 home=${MINARI_DATASETS_PATH:-.cache/minari}
-  # A lock per task: two lanes that need the same task's data make it once.
-  exec 9>".cache/evidence-data-$task.lock"
-  flock 9
+# tqdm redraws its bar with carriage returns; the committed logs keep the lines between frames.
+log_to() { tr '\r' '\n' | grep --line-buffered -v -E '[0-9]+%\|' | tee "$1"; }
+
+home=${MINARI_DATASETS_PATH:-.cache/minari}
+for task in ${tasks//,/ }; do
   if [ ! -e "$home/lwail/$task/random-v0" ]; then
-    $LWAIL data random "$task" --size 1000000 2>&1 |
-      tr '\r' '\n' | grep --line-buffered -v -E '[0-9]+%\|' | tee "$logs/data-random-$task.log"
+    $LWAIL data random "$task" --size 1000000 2>&1 | log_to "$logs/data-random-$task.log"
   fi
   if [ ! -e "$home/lwail/$task/expert-v0" ]; then
-    $LWAIL data expert "$task" --policy "$(expert_zip "$task")" --episodes 10 --stochastic \
-      2>&1 | tr '\r' '\n' | grep --line-buffered -v -E '[0-9]+%\|' | tee "$logs/data-expert-$task.log"
+    $LWAIL data expert "$task" --policy "$(expert_zip "$task")" --episodes 10 --stochastic 2>&1 |
+      log_to "$logs/data-expert-$task.log"
   fi
-  flock -u 9
-}
-
-mkdir -p .cache
-for pair in "$@"; do
-  row=${pair%%:*} task=${pair#*:}
-  data_for "$task"
-  $LWAIL suite run evidence --executor serial --rows "$row" --tasks "$task" --out "$OUT" 2>&1 |
-    tr '\r' '\n' | grep --line-buffered -v -E '[0-9]+%\|' | tee "$logs/$row-$task-s0.log"
 done
+$LWAIL suite run evidence --rows "$rows" --tasks "$tasks" --out "$OUT" \
+  --num-cpus "${JOBS:-2}" --max-concurrent "${JOBS:-2}" 2>&1 | log_to "$logs/run-$tasks-$rows.log"
