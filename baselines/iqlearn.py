@@ -17,7 +17,7 @@ As the release (Div99/IQ-Learn, `iq_learn/`, run with `scripts/run_mujoco.sh`) r
   1280 transitions are stored; actions always from the policy (no random warm-up).
 
 State-only (`expert_actions=False`): the expert's actions are replaced by the current policy's
-actions at the expert states (SPEC.md; the release's only_expert_states pairs expert states
+actions at the expert states (Garg et al. 2021; the release's only_expert_states pairs expert states
 with the agent batch's actions instead). Small liberties: one action sample a' per state
 serves V, the regularizer's Q(s, a') and the v0 term (the release draws three; the same
 expectations); expert transitions carry done = 0 (the demonstrations keep no terminal flags);

@@ -1,7 +1,7 @@
 """PWIL (Dadashi et al. 2021, "Primal Wasserstein Imitation Learning"): a reward from a greedy
 coupling of the agent's episode to the expert's atoms, with the project's TD3 as the learner.
 
-Reward (the paper's Algorithm 1, SPEC.md): the expert data is N atoms of weight 1/N each
+Reward (Dadashi et al. 2021, Algorithm 1): the expert data is N atoms of weight 1/N each
 (states by default, since LWAIL and its comparisons are state-only; state-action pairs as an
 option), standardized by the expert data's per-dimension std. Each agent step is an atom of
 weight 1/T (T the task's episode length) moved greedily onto the nearest expert atoms that

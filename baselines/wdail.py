@@ -102,7 +102,7 @@ class WDAILCriticConfig:
 
 @dataclass(frozen=True)
 class WDAILConfig(RunConfig):
-    """WDAIL (the release's `ppo_wdail_BL` defaults, SPEC.md)."""
+    """WDAIL (the release's `ppo_wdail_BL` defaults)."""
 
     ppo: PPOConfig = field(default_factory=lambda: SB3_PPO)
     """The release's PPO: 1 env, 2048 steps, 10 epochs, 32 minibatches (64 pairs), lr 3e-4,

@@ -3,8 +3,9 @@
 Each row's method is priced by the wall time of a measured quick-scale Hopper run (the committed
 `results/quick/<method>/hopper/seed0/status.json`) times paper steps / quick steps; a method
 with no quick run of its own is priced as the measured one it shares its loop with (PROXY).
-Methods on ICVF also need one 300k-step ICVF per task, priced from the quick ICVF log. Other
-tasks are priced as Hopper (their env steps cost about the same beside the updates).
+Methods on ICVF also need one ICVF per task at its paper budget (200k-600k steps), priced from
+the quick ICVF log. Other tasks are priced as Hopper (their env steps cost about the same
+beside the updates).
 
 Usage: python bench/estimate.py   (prints a Markdown table)
 """
@@ -21,6 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from lwail.config import SCALES, LWAILConfig  # noqa: E402
 from lwail.suites import load_suite, suite_names  # noqa: E402
+from lwail.tasks import get_task  # noqa: E402
 
 QUICK = ROOT / "results" / "quick"
 PROXY = {
@@ -44,17 +46,17 @@ def quick_hours(method: str) -> float:
     return status["wall_time_s"] / 3600
 
 
-def icvf_hours() -> float:
-    """Paper-scale ICVF from the quick ICVF's tqdm log (its last elapsed time, 20k steps)."""
+def icvf_hours(task: str) -> float:
+    """Paper-scale ICVF of `task` (its own budget) from the quick ICVF's tqdm log on Hopper (its
+    last elapsed time, 20k steps)."""
     log = (QUICK / "logs" / "icvf-hopper.log").read_text()
     minutes, seconds = map(int, re.findall(r"20000/20000 \[(\d+):(\d+)<", log)[-1])
-    paper, quick = LWAILConfig().icvf_steps, SCALES["quick"]["icvf_steps"]
+    paper, quick = get_task(task).paper_icvf_steps, SCALES["quick"]["icvf_steps"]
     return (minutes * 60 + seconds) / 3600 * paper / quick
 
 
 def main() -> int:
     factor = LWAILConfig().total_steps / SCALES["quick"]["total_steps"]
-    icvf = icvf_hours()
     print("| suite | runs | CPU-hours (1 thread per run) | days on 2 cores |")
     print("| --- | --- | --- | --- |")
     for name in suite_names():
@@ -65,7 +67,7 @@ def main() -> int:
         hours = sum(quick_hours(row.method) * factor for row in suite.runnable)
         hours *= len(suite.tasks) * len(suite.seeds)
         if any(row.method in ON_ICVF for row in suite.runnable):
-            hours += icvf * len(suite.tasks)
+            hours += sum(icvf_hours(task) for task in suite.tasks)
         print(f"| {name} | {runs} | {hours:.0f} | {hours / 48:.1f} |")
     return 0
 

@@ -125,12 +125,12 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
 
 def cmd_icvf_train(args: argparse.Namespace) -> int:
     from lwail.config import SCALES, LWAILConfig, scaled
-    from lwail.encoders import icvf_cache_path, train_task_encoder
+    from lwail.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.tasks import get_task
 
     task = get_task(args.task)
     config = scaled(LWAILConfig(), args.scale)
-    steps = args.steps or config.icvf_steps
+    steps = args.steps or icvf_steps(config, task)
     size = args.dataset_size or SCALES[args.scale].get(
         "random_dataset_size", config.random_dataset_size
     )

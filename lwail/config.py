@@ -35,7 +35,7 @@ class RunConfig:
     seed: int = 0
     scale: str = "paper"
     total_steps: int = 1_000_000
-    """Env steps of the agent (SPEC.md: 1M)."""
+    """Env steps of the agent (the paper: 1M)."""
     eval_every: int = 10_000
     eval_episodes: int = 10
     """Deterministic episodes per evaluation, on a separate env seeded seed + 100."""
@@ -50,7 +50,7 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class CriticConfig:
-    """The Wasserstein critic f and its schedule (Table 3, SPEC.md step 2)."""
+    """The Wasserstein critic f and its schedule (Table 3; docs/algorithm.md, step 2)."""
 
     hidden: tuple[int, ...] = (64, 64)
     lr: float = 1e-3
@@ -99,8 +99,9 @@ class EncoderConfig:
     missing; 'none': raw states; 'pwdice', 'curl': Table 5's contrastive embeddings; or a path
     to a saved phi (ours or the authors')."""
     icvf: ICVFConfig = field(default_factory=ICVFConfig)
-    icvf_steps: int = 300_000
-    """ICVF gradient steps when 'auto' has to train one (the authors: 200k-600k)."""
+    icvf_steps: int | None = None
+    """ICVF gradient steps of the phi 'auto' uses: None is the task's paper budget
+    (`Task.paper_icvf_steps`, the authors' 200k-600k); the other scales set theirs."""
     random_dataset_size: int = 1_000_000
     """Transitions of the task-agnostic random dataset ICVF trains on (D4RL random-v2)."""
     pwdice: PWDICEConfig = field(default_factory=PWDICEConfig)

@@ -40,7 +40,7 @@ def info_nce(logits: Tensor) -> tuple[Tensor, Tensor]:
 
 @dataclass(frozen=True)
 class PWDICEConfig:
-    """PW-DICE's embedding (SPEC.md): S -> 128 -> 128 -> 32, L2-normalized."""
+    """PW-DICE's embedding (Yan et al. 2024): S -> 128 -> 128 -> 32, L2-normalized."""
 
     hidden: tuple[int, ...] = (128, 128)
     dim: int = 32
@@ -49,7 +49,7 @@ class PWDICEConfig:
     grad_clip: float = 1.0
     epochs: int = 200
     temperature: float = 0.1
-    """Scale of the cosine scores. SPEC.md gives none; 0.1 is SimCLR's usual value: on unit
+    """Scale of the cosine scores. PW-DICE's paper gives none; 0.1 is SimCLR's usual value: on unit
     vectors, scores in [-1, 1] alone cannot separate one positive from 4095 negatives."""
 
 
@@ -146,7 +146,7 @@ def load_pwdice(path: str | os.PathLike[str], obs_dim: int) -> ContrastiveEncode
 
 @dataclass(frozen=True)
 class CURLConfig:
-    """CURL for states (SPEC.md; Laskin et al. 2020's encoder settings)."""
+    """CURL for states (Laskin et al. 2020's encoder settings)."""
 
     hidden: tuple[int, ...] = (256, 256)
     """phi's shape, as ICVF's, so that the critic sees an embedding of the same size."""

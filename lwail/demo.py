@@ -73,7 +73,7 @@ def run_demo(config: DemoConfig) -> Path:
     when a trial failed (after the report of the others is written)."""
     from lwail.config import LWAILConfig, scaled
     from lwail.data.random import random_dataset
-    from lwail.encoders import icvf_cache_path, train_task_encoder
+    from lwail.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.io import write_json
     from lwail.report.build import build_report
     from lwail.runner import run_trials
@@ -98,10 +98,11 @@ def run_demo(config: DemoConfig) -> Path:
             random_id = random_dataset(task, size=size, seed=0, progress=True)
         with steps(f"expert demonstration (1 episode of {config.expert.name})"):
             print(f"  {record_demonstration(task, config.expert)}")
-        with steps(f"ICVF pretraining ({encoder.icvf_steps} steps on {random_id})"):
-            path = icvf_cache_path(task, encoder.icvf_steps, size, encoder.icvf)
+        icvf = icvf_steps(encoder, task)
+        with steps(f"ICVF pretraining ({icvf} steps on {random_id})"):
+            path = icvf_cache_path(task, icvf, size, encoder.icvf)
             if not path.is_file():
-                train_task_encoder(task, encoder.icvf_steps, size, encoder.icvf, path)
+                train_task_encoder(task, icvf, size, encoder.icvf, path)
             print(f"  encoder: {path}")
         with steps(f"{len(trials)} runs: {', '.join(r.label for r in suite.rows)} x seeds"):
             summary = run_trials(

@@ -1,8 +1,11 @@
 """What LWAIL's critic sees: a state encoder phi, chosen by name or path.
 
-`auto` is the task's ICVF phi: one cached under `.cache/encoders/` at the run's ICVF budget if
-the user trained it, else the one the project ships under `encoders/`, else one trained now on
-the task's random dataset and cached.
+`auto` is the task's ICVF phi at the run's ICVF budget (`icvf_steps`; the paper's is the task's
+own, `Task.paper_icvf_steps`): one cached under `.cache/encoders/` if the user trained it, else
+the one the project ships under `encoders/` if it was trained at that budget, else one trained
+now on the task's random dataset, if that is short (at most AUTO_TRAIN_MAX_STEPS). A longer one
+is never trained inside a run, nor replaced by a shorter-trained one: the run is refused with the
+command that makes it (docs/algorithm.md, "ICVF budget").
 `none` is the identity (raw states); `pwdice` and `curl` are Table 5's contrastive embeddings
 (`lwail.contrastive`). A path loads any saved phi, the authors' included.
 """
@@ -11,12 +14,15 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import torch
 from torch import Tensor, nn
 
 from lwail.config import EncoderConfig
 from lwail.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pwdice
+from lwail.data.random import D4RL_SIZE, random_dataset_id
+from lwail.errors import UserError
 from lwail.icvf import ICVFConfig, Phi, load_encoder, save_encoder, train_icvf
 from lwail.paths import PROJECT_ROOT, cache_dir
 from lwail.tasks import Task
@@ -35,18 +41,66 @@ class Identity(nn.Module):
         return obs
 
 
+AUTO_TRAIN_MAX_STEPS = 20_000
+"""The longest ICVF `auto` trains inside a run (about 15 CPU-minutes). Longer ones are made
+ahead, once per task (`lwail icvf train`), not once per trial of a grid."""
+
+
+def icvf_steps(config: EncoderConfig, task: Task) -> int:
+    """The run's ICVF budget: its `icvf_steps`, else (None) the task's paper budget."""
+    return task.paper_icvf_steps if config.icvf_steps is None else config.icvf_steps
+
+
 def icvf_cache_path(task: Task, steps: int, dataset_size: int, config: ICVFConfig) -> Path:
     """The cache entry of an ICVF phi trained at this budget (`lwail icvf train` writes it)."""
     tag = f"icvf-{steps}steps-{dataset_size}random-{'x'.join(map(str, config.hidden))}"
     return cache_dir() / "encoders" / task.name / f"{tag}.pt"
 
 
+def encoder_metadata(path: Path) -> dict[str, Any]:
+    """What a saved phi says of how it was made (steps, dataset, ...); {} for a bare state dict
+    (the authors' files)."""
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    return dict(payload.get("metadata", {})) if isinstance(payload, dict) else {}
+
+
+def encoder_provenance(config: EncoderConfig, task: Task) -> dict[str, Any]:
+    """What a run records of the ICVF phi its config names (`auto` or a file): the file and how
+    it was made, as the file says, or for one `auto` is about to train, its budget. {} for the
+    other encoders, which their config fields describe."""
+    if config.encoder in ("none", "pwdice", "curl"):
+        return {}
+    if config.encoder == "auto":
+        steps, size = icvf_steps(config, task), config.random_dataset_size
+        path = icvf_encoder_path(task, steps, size, config.icvf)
+        planned = {"steps": steps, "dataset": random_dataset_id(task, size)}
+        made = encoder_metadata(path) if path.is_file() else planned
+    else:
+        path = Path(config.encoder)
+        try:
+            made = encoder_metadata(path)
+        except Exception:  # an unreadable file is refused with its reason when the run loads it
+            made = {}
+    return {
+        "encoder_path": str(path),
+        "encoder_steps": made.get("steps"),
+        "encoder_dataset": made.get("dataset"),
+    }
+
+
 def icvf_encoder_path(task: Task, steps: int, dataset_size: int, config: ICVFConfig) -> Path:
     """Where `auto` looks: one cached at exactly this budget (the user trained it), else the
-    bundled one (`encoders/<task>-icvf.pt`), else the cache entry, to be trained."""
+    bundled one (`encoders/<task>-icvf.pt`) if it was trained at this budget, else the cache
+    entry, to be trained."""
     cached = icvf_cache_path(task, steps, dataset_size, config)
     bundled = BUNDLED_ENCODERS / f"{task.name}-icvf.pt"
-    return bundled if bundled.is_file() and not cached.is_file() else cached
+    if cached.is_file() or not bundled.is_file():
+        return cached
+    made = encoder_metadata(bundled)
+    at_budget = made.get("steps") == steps and made.get("dataset") == random_dataset_id(
+        task, dataset_size
+    )
+    return bundled if at_budget else cached
 
 
 def train_task_encoder(
@@ -96,10 +150,7 @@ ENCODERS = ("auto", "none", "pwdice", "curl")
 
 
 def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
-    """The encoder a config names, on its device: frozen, except CURL's (trained online).
-
-    An ICVF phi loaded from a file carries that file's path as `.source`, which runs record.
-    """
+    """The encoder a config names, on its device: frozen, except CURL's (trained online)."""
     device = getattr(config, "device", "cpu")
     name = config.encoder
     if name == "none":
@@ -109,18 +160,22 @@ def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
     if name == "pwdice":
         phi: nn.Module = pwdice_encoder(task, config, device)
     elif name == "auto":
-        path = icvf_encoder_path(task, config.icvf_steps, config.random_dataset_size, config.icvf)
+        steps, size = icvf_steps(config, task), config.random_dataset_size
+        path = icvf_encoder_path(task, steps, size, config.icvf)
         if path.is_file():
             phi = load_encoder(path, task.obs_dim)
+        elif steps <= AUTO_TRAIN_MAX_STEPS:
+            print(f"no ICVF encoder for {task.name} yet: training one ({steps} steps)")
+            phi = train_task_encoder(task, steps, size, config.icvf, path, device)
         else:
-            print(f"no ICVF encoder for {task.name} yet: training one ({config.icvf_steps} steps)")
-            phi = train_task_encoder(
-                task, config.icvf_steps, config.random_dataset_size, config.icvf, path, device
+            raise UserError(
+                f"no ICVF encoder for {task.name} at {steps} steps on {size} random transitions: "
+                f"make it once with `lwail icvf train {task.name} --steps {steps}"
+                f"{'' if size == D4RL_SIZE else f' --dataset-size {size}'}`, "
+                "or pass --encoder PATH (e.g. the authors' released encoder)"
             )
-        phi.source = str(path)
     else:
         phi = load_encoder(name, task.obs_dim)
-        phi.source = name
     return phi.to(device).requires_grad_(False)
 
 

@@ -26,7 +26,7 @@ ENCODER_KIND = "lwail-icvf-phi"
 
 @dataclass(frozen=True)
 class ICVFConfig:
-    """ICVF pretraining, as the official ICVF and the authors' release set it (SPEC.md)."""
+    """ICVF pretraining as the official ICVF and the release set it (docs/algorithm.md, step 1)."""
 
     hidden: tuple[int, ...] = (256, 256)
     """phi, psi and T widths (Table 3: [256, 256])."""
@@ -102,7 +102,7 @@ def expectile_loss(advantage: Tensor, diff: Tensor, expectile: float) -> Tensor:
 def icvf_loss(
     members: nn.ModuleList, targets: nn.ModuleList, batch: ICVFBatch, gamma: float, expectile: float
 ) -> tuple[Tensor, dict[str, Tensor]]:
-    """Sum over members of the expectile loss on the TD error of V_i(s, s+, z) (SPEC.md step 1).
+    """Sum over members of the expectile loss on the TD error of V_i(s, s+, z) (docs/algorithm.md).
 
     r = 1[s == s+] - 1, m = 1 - 1[s == s+]; q_i = r + gamma m Vbar_i(s', s+, z);
     adv = r_z + gamma m_z min_i Vbar_i(s', z, z) - mean_i Vbar_i(s, z, z).

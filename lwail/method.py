@@ -36,13 +36,9 @@ def wasserstein_reward(
 
 
 def lwail_reward(config: LWAILConfig, run: Run) -> WassersteinReward:
-    """LWAIL's reward source for one run; records the phi file `auto` resolved to."""
+    """LWAIL's reward source for one run."""
     capacity = min(config.td3.buffer_size, config.total_steps) if config.cache_embeddings else None
-    reward = wasserstein_reward(config, get_task(config.task), config.learning_starts, capacity)
-    source = getattr(reward.encoder, "source", None)
-    if source is not None:  # for the report's heat map
-        run.record_config({**run.config, "encoder_path": source})
-    return reward
+    return wasserstein_reward(config, get_task(config.task), config.learning_starts, capacity)
 
 
 def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:

@@ -7,6 +7,7 @@ register themselves from `baselines/`.
 
 from __future__ import annotations
 
+import contextlib
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ from typing import Any
 
 import torch
 
-from lwail.config import RunConfig, scaled, to_dict, validate, with_overrides
+from lwail.config import EncoderConfig, RunConfig, scaled, to_dict, validate, with_overrides
 from lwail.errors import UserError, choose
 from lwail.runs import Run, TrainingDiverged, default_run_dir
 
@@ -63,6 +64,25 @@ def get_method(name: str) -> Method:
     return methods[choose("method", name, tuple(methods))]
 
 
+def recorded_config(config: RunConfig) -> dict[str, Any]:
+    """The config as config.json records it: its fields; the expert data and its normalized
+    score (`expert_dataset_id`, `expert_return`, `expert_score`: the run's ceiling); for a run on
+    an ICVF phi, the file and how it was made (`encoder_path`, `encoder_steps`,
+    `encoder_dataset`)."""
+    from lwail.data.demos import expert_provenance
+    from lwail.encoders import encoder_provenance
+    from lwail.tasks import get_task
+
+    task = get_task(config.task)
+    recorded = to_dict(config)
+    # No expert data: TD3 on the true reward needs none; the others fail on loading it.
+    with contextlib.suppress(UserError):
+        recorded |= expert_provenance(config, task)
+    if isinstance(config, EncoderConfig):
+        recorded |= encoder_provenance(config, task)
+    return recorded
+
+
 def run_method(
     method: Method,
     config: RunConfig,
@@ -75,7 +95,7 @@ def run_method(
     (with the reason in status.json) and re-raises."""
     validate(config)
     out = out or default_run_dir(config.scale, method.name, config.task, config.seed)
-    run = Run(Path(out), method.name, to_dict(config), force=force, labels=labels)
+    run = Run(Path(out), method.name, recorded_config(config), force=force, labels=labels)
     torch.manual_seed(config.seed)  # network inits draw from here, in construction order
     try:
         method.train(config, run, progress)
@@ -115,7 +135,7 @@ def run_method_seeds(
         validate(config)
     outs = outs or [default_run_dir(c.scale, method.name, c.task, c.seed) for c in configs]
     runs = [
-        Run(Path(out), method.name, to_dict(config), force=force)
+        Run(Path(out), method.name, recorded_config(config), force=force)
         for out, config in zip(outs, configs, strict=True)
     ]
     try:

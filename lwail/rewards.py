@@ -79,7 +79,7 @@ class SigmoidEnvReward(EnvReward):
 class WassersteinReward:
     """LWAIL's reward: sigmoid(-f(phi(s), phi(s'))) with f trained against the expert's pairs.
 
-    Schedule (SPEC.md step 2): at `learning_starts` the critic pretrains for
+    Schedule (docs/algorithm.md, step 2): at `learning_starts` the critic pretrains for
     `pretrain_steps` full-batch steps on the transitions so far (uniform random actions);
     then every `update_every` steps it takes `update_steps` full-batch steps on exactly the
     `update_every` pairs gathered since, against as many expert pairs.

@@ -1,7 +1,7 @@
 """The task registry: which gymnasium env each task name means, and how its returns are scored.
 
 Scores are D4RL-normalized, 100 * (R - ref_min) / (ref_max - ref_min), with D4RL's reference
-returns (SPEC.md), so our numbers sit beside the paper's. Gymnasium 1.x only has the -v5 MuJoCo
+returns, so our numbers sit beside the paper's. Gymnasium 1.x only has the -v5 MuJoCo
 tasks; D4RL's data came from -v2, so observation sizes differ for Ant (105 here, 111 there).
 """
 
@@ -31,6 +31,9 @@ class Task:
     """'mujoco' or 'maze2d'."""
     minari_expert_id: str | None
     """The Minari dataset holding this task's expert data, downloaded where the network allows."""
+    paper_icvf_steps: int
+    """ICVF gradient steps of the authors' encoder for this task, the paper scale's budget
+    (docs/algorithm.md: hopper 300k, walker2d 400k, halfcheetah and ant 600k, maze2d 200k)."""
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     kwargs_factory: Callable[[], dict[str, Any]] | None = None
     """Keyword arguments computed on first use (a generated MuJoCo xml file, say)."""
@@ -55,7 +58,13 @@ class Task:
 
 
 def _mujoco(
-    name: str, env_id: str, obs: int, act: int, ref: tuple[float, float], **kw: Any
+    name: str,
+    env_id: str,
+    obs: int,
+    act: int,
+    ref: tuple[float, float],
+    icvf_steps: int,
+    **kw: Any,
 ) -> Task:
     return Task(
         name=name,
@@ -67,6 +76,7 @@ def _mujoco(
         ref_max_score=ref[1],
         family="mujoco",
         minari_expert_id=kw.pop("minari_expert_id", f"mujoco/{name}/expert-v0"),
+        paper_icvf_steps=icvf_steps,
         **kw,
     )
 
@@ -89,6 +99,7 @@ def _maze(name: str, maze: str, steps: int, ref: tuple[float, float]) -> Task:
         ref_min_score=ref[0],
         ref_max_score=ref[1],
         family="maze2d",
+        paper_icvf_steps=200_000,
         minari_expert_id=f"D4RL/pointmaze/{maze.lower()}-v2",
         env_kwargs=maze2d.env_kwargs(maze),
         wrapper=maze2d.wrapper(maze),
@@ -98,16 +109,17 @@ def _maze(name: str, maze: str, steps: int, ref: tuple[float, float]) -> Task:
 
 def _build() -> dict[str, Task]:
     tasks = [
-        _mujoco("hopper", "Hopper-v5", 11, 3, (-20.272305, 3234.3)),
-        _mujoco("halfcheetah", "HalfCheetah-v5", 17, 6, (-280.178953, 12135.0)),
-        _mujoco("walker2d", "Walker2d-v5", 17, 6, (1.629008, 4592.3)),
-        _mujoco("ant", "Ant-v5", 105, 8, (-325.6, 3879.7)),
+        _mujoco("hopper", "Hopper-v5", 11, 3, (-20.272305, 3234.3), 300_000),
+        _mujoco("halfcheetah", "HalfCheetah-v5", 17, 6, (-280.178953, 12135.0), 600_000),
+        _mujoco("walker2d", "Walker2d-v5", 17, 6, (1.629008, 4592.3), 400_000),
+        _mujoco("ant", "Ant-v5", 105, 8, (-325.6, 3879.7), 600_000),
         _mujoco(
             "halfcheetah-mismatch",
             "HalfCheetah-v5",
             17,
             6,
             (-280.178953, 12135.0),
+            600_000,
             minari_expert_id=None,
             kwargs_factory=_short_torso_kwargs,
             description="HalfCheetah with the torso halved (SMODICE); the expert side of Table 9",

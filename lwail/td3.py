@@ -1,4 +1,4 @@
-"""TD3 (Fujimoto et al. 2018) as sfujim/TD3 writes it, with the settings of SPEC.md.
+"""TD3 (Fujimoto 2018) as sfujim/TD3 writes it, with the paper's settings (docs/algorithm.md).
 
 Reused by LWAIL (on the pseudo-reward), by the TD3 baselines (true and sigmoid reward) and by
 `lwail expert train`. The update never samples a buffer or touches an env: it takes a batch.

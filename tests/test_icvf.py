@@ -91,7 +91,9 @@ def test_corrupt_or_foreign_encoder_files_are_refused(tmp_path):
         load_encoder(tmp_path / "missing.pt")
 
 
-def test_auto_prefers_a_cache_at_the_run_budget_then_the_bundled_encoder(tmp_path, monkeypatch):
+def test_auto_takes_a_cache_at_the_run_budget_then_a_bundled_encoder_of_that_budget(
+    tmp_path, monkeypatch
+):
     import lwail.encoders as encoders
 
     task, config = get_task("hopper"), ICVFConfig()
@@ -99,11 +101,38 @@ def test_auto_prefers_a_cache_at_the_run_budget_then_the_bundled_encoder(tmp_pat
     monkeypatch.setattr(encoders, "BUNDLED_ENCODERS", tmp_path / "bundled")
     cached = encoders.icvf_cache_path(task, 100, 3000, config)
     assert encoders.icvf_encoder_path(task, 100, 3000, config) == cached  # nothing: train here
-    save_encoder(Phi(11), tmp_path / "bundled" / "hopper-icvf.pt", {})
+    made = {"steps": 100, "dataset": "lwail/hopper/random-n3000-s0-v0"}
+    save_encoder(Phi(11), tmp_path / "bundled" / "hopper-icvf.pt", made)
     assert encoders.icvf_encoder_path(task, 100, 3000, config).parent == tmp_path / "bundled"
+    # A bundled phi of another budget or other data never stands in for the run's.
+    assert encoders.icvf_encoder_path(task, 200, 3000, config).parent != tmp_path / "bundled"
+    assert encoders.icvf_encoder_path(task, 100, 5000, config).parent != tmp_path / "bundled"
     save_encoder(Phi(11), cached, {})
     assert encoders.icvf_encoder_path(task, 100, 3000, config) == cached
-    assert encoders.icvf_encoder_path(task, 200, 3000, config).parent == tmp_path / "bundled"
+
+
+def test_paper_scale_without_a_paper_budget_encoder_is_refused_in_one_line(
+    tmp_path, capsys, hopper_expert
+):
+    from lwail.cli import main
+
+    out = tmp_path / "run"
+    code = main(["train", "lwail", "--task", "hopper", "--scale", "paper", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and not out.exists()
+    assert err.count("\n") == 0 and "300000 steps" in err
+    assert "`lwail icvf train hopper --steps 300000`" in err
+
+
+@pytest.mark.parametrize(
+    ("name", "steps"), [("hopper", 300_000), ("halfcheetah", 600_000), ("walker2d", 400_000)]
+)
+def test_the_paper_budget_of_icvf_is_the_authors_per_task(name, steps):
+    from lwail.config import LWAILConfig, scaled
+    from lwail.encoders import icvf_steps
+
+    assert icvf_steps(LWAILConfig(task=name), get_task(name)) == steps
+    assert icvf_steps(scaled(LWAILConfig(task=name), "quick"), get_task(name)) == 20_000
 
 
 @pytest.mark.parametrize("name", ["hopper", "halfcheetah", "walker2d", "ant"])

@@ -18,6 +18,7 @@ from lwail.critic import Critic
 from lwail.encoders import Identity
 from lwail.methods import get_method, run_method, run_method_seeds
 from lwail.rewards import SeedRewards, WassersteinReward
+from lwail.tasks import get_task
 from lwail.td3 import TD3
 from lwail.trainer import compile_mode
 
@@ -56,6 +57,11 @@ def test_smoke_run_writes_its_curve_config_and_status(first_run):
     assert config["config"]["critic"]["gp_coef"] == 10.0
     assert config["config"]["scale"] == "smoke"
     assert config["config"]["encoder_path"].endswith(".pt")  # what `auto` resolved to
+    assert config["config"]["encoder_steps"] == 100  # the smoke scale's ICVF budget
+    assert config["config"]["encoder_dataset"].startswith("lwail/hopper/random-")
+    assert config["config"]["expert_dataset_id"] == "lwail/hopper/expert-v0"
+    expert = get_task("hopper").normalized_score(config["config"]["expert_return"])
+    assert config["config"]["expert_score"] == pytest.approx(expert)  # the run's ceiling
     critic_state = torch.load(out / "critic.pt", weights_only=True)
     assert set(critic_state) == {f"net.{i}.{p}" for i in (0, 2, 4) for p in ("weight", "bias")}
     train = pd.read_csv(out / "train.csv")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -156,3 +156,16 @@ def demonstrations_for(config: RunConfig, task: Task) -> Demonstrations:
         subsample=config.subsample,
         seed=config.seed,
     )
+
+
+def expert_provenance(config: RunConfig, task: Task) -> dict[str, Any]:
+    """What a run records of its demonstrations: the dataset, and the D4RL-normalized score of
+    the trajectories it imitates (the ceiling of its own score)."""
+    dataset_id = expert_dataset_id(task, config.expert_dataset)
+    chosen = select_trajectories(load_episodes(dataset_id, task), config.num_trajectories)
+    expert_return = float(np.mean([ep.episode_return for ep in chosen]))
+    return {
+        "expert_dataset_id": dataset_id,
+        "expert_return": expert_return,
+        "expert_score": task.normalized_score(expert_return),
+    }
