@@ -19,9 +19,23 @@ One generator round is one PPO rollout followed by `n_disc_updates_per_round` di
 steps; training runs floor(total_steps / rollout_steps) rounds, and the curve's last step is
 the true env step count.
 
-BC: one step is one gradient batch. It trains total_steps batches (imitation's tuned files
-ask for 20 epochs, ~300 batches on one 1000-step trajectory; we run the budget's batches and
-the curve shows every stage) and evaluates every eval_every batches.
+BC is trained as imitation's benchmarks train it (scripts/train_imitation.py, `bc` command):
+`BC.train(n_epochs=...)` with the tuned file's `bc.train_kwargs.n_epochs` (hopper, half_cheetah
+and walker: 20, ant: 5), its batch size, Adam learning rate and l2 weight; tasks without a file
+take the script's budget, 50_000 batches (it sets `n_batches` when the config gives neither
+`n_epochs` nor `n_batches`). An epoch is one shuffled pass over the expert pairs in whole batches
+(imitation's data loader drops the last partial one, algorithms/base.py `make_data_loader`), so
+the budget is n_epochs x floor(pairs / batch_size) gradient batches: 20 x 15 = 300 on Hopper's
+one 1000-pair trajectory. The budget is the same at every scale (it costs seconds); it used to
+be total_steps batches, 200k at quick scale, which overfit the one trajectory (issue 22). One
+departure: imitation's benchmarks learn from every demonstration of their HuggingFace dataset
+(demonstrations.n_expert_demos=None); here BC learns from the run's expert trajectories (one by
+default), as every other method does, so its epochs are passes over those.
+
+BC's curve: `step` is the number of gradient batches done (imitation's own count, as in
+train.csv). It is evaluated at batch 0 and then as often as the other methods at the run's
+scale, total_steps // eval_every times (20 at quick scale, 100 at paper scale; the only use BC
+makes of those two fields), evenly spread over its budget so that the last is at its end.
 """
 
 from __future__ import annotations
@@ -88,7 +102,7 @@ SEALS_NAMES = {
 
 _SCRIPT_POLICY = {"net_arch": (32, 32), "activation": "tanh", "normalize_obs": False}
 SCRIPT_DEFAULTS: dict[str, dict[str, Any]] = {
-    "bc": {"batch_size": 32, "l2_weight": 3e-5, "lr": 4e-4, **_SCRIPT_POLICY},
+    "bc": {"batch_size": 32, "l2_weight": 3e-5, "lr": 4e-4, "n_batches": 50_000, **_SCRIPT_POLICY},
     "adversarial": {
         "demo_batch_size": 1024,
         "n_disc_updates_per_round": 4,
@@ -113,11 +127,15 @@ SCRIPT_DEFAULTS: dict[str, dict[str, Any]] = {
         },
     },
 }
-"""imitation 1.0.1's script defaults: scripts/ingredients/bc.py (batch 32, l2 3e-5, Adam 4e-4);
+"""imitation 1.0.1's script defaults: scripts/ingredients/bc.py (batch 32, l2 3e-5, Adam 4e-4;
+no epochs or batches given, so scripts/train_imitation.py trains 50_000 batches);
 scripts/config/train_adversarial.py (demo batch 1024, 4 disc updates, replay capacity = rollout);
 scripts/ingredients/rl.py (PPO, rollout 2048, lr 3e-4, batch 64, 10 epochs, ent 0; the rest SB3's
 defaults); scripts/ingredients/policy.py (FeedForward32Policy: 32-32 tanh, no normalization);
 scripts/ingredients/reward.py (output RunningNorm); scripts/ingredients/environment.py (8 envs)."""
+
+BC_BUDGET = ("n_epochs", "n_batches")
+"""BC's two ways to give its budget (`BC.train`); exactly one is used."""
 
 _PPO_KEYS = (
     "batch_size",
@@ -149,8 +167,15 @@ class BCConfig(RunConfig):
     activation: Activation | None = None
     normalize_obs: bool | None = None
     """NormalizeFeaturesExtractor(RunningNorm) on the policy's input (every tuned file)."""
-    log_every: int = 500
-    """Batches between BC's loss logs (imitation's `log_interval`)."""
+    n_epochs: int | None = None
+    """BC's budget, passes over the expert pairs (`BC.train(n_epochs=...)`; hopper's file: 20).
+    None: imitation's budget for the task (module doc), unless n_batches is set."""
+    n_batches: int | None = None
+    """BC's budget as gradient batches instead of epochs (`BC.train(n_batches=...)`); only for
+    tasks without a tuned file (imitation's train_imitation.py: 50_000) or when set."""
+    log_every: int = 20
+    """Batches between BC's loss logs (imitation's `log_interval`; its benchmarks' 500 would log
+    once in Hopper's 300 batches). Logging only: training is the same."""
 
 
 @dataclass(frozen=True)
@@ -218,10 +243,14 @@ def tuned_hyperparameters(algorithm: str, task: Task) -> tuple[dict[str, Any], s
         hp = data["bc"]
         if not hp["optimizer_cls"]["py/type"].endswith(".Adam"):
             raise ValueError(f"{source}: expected Adam")
+        budget = {key: hp["train_kwargs"][key] for key in BC_BUDGET}
+        if None not in budget.values():
+            raise ValueError(f"{source}: sets both n_epochs and n_batches")
         return {
             "batch_size": hp["batch_size"],
             "lr": hp["optimizer_kwargs"]["lr"],
             "l2_weight": hp["l2_weight"],
+            **{key: value for key, value in budget.items() if value is not None},
             **policy,
         }, source
     rl = data["rl"]
@@ -255,11 +284,12 @@ def resolve(config: Any, values: dict[str, Any]) -> Any:
     return with_overrides(config, {key: value for key, value in values.items() if unset(key)})
 
 
-def resolved(config: Any, algorithm: str, task: Task, run: Run) -> Any:
-    """Resolve `config` against imitation's values and make the run save the result."""
+def resolved(config: Any, algorithm: str, task: Task, run: Run, skip: Iterable[str] = ()) -> Any:
+    """Resolve `config` against imitation's values, but for the fields in `skip`, and make the
+    run save the result."""
     values, source = tuned_hyperparameters(algorithm, task)
-    config = resolve(config, values)
-    run.record_config({**to_dict(config), "hyperparameters_from": source})
+    config = resolve(config, {key: value for key, value in values.items() if key not in skip})
+    run.record_config({**run.config, **to_dict(config), "hyperparameters_from": source})
     return config
 
 
@@ -316,16 +346,34 @@ def library_logger(folder: str, output: TrainLog) -> imit_logger.HierarchicalLog
 # --- BC ----------------------------------------------------------------------------------------
 
 
+def evaluation_batches(n_batches: int, evaluations: int) -> list[int]:
+    """The batch counts after which BC is evaluated (batch 0 aside): `evaluations` points
+    evenly spread over `n_batches`, the last at the end; every batch if there are fewer."""
+    return sorted({-(-n_batches * i // evaluations) for i in range(1, evaluations + 1)})
+
+
 def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
+    """imitation's `BC.train` over the budget's epochs (module doc), evaluated on the schedule
+    of `evaluation_batches`; the curve's step is gradient batches."""
     task = get_task(config.task)
-    config = resolved(config, "bc", task, run)
+    own_budget = config.n_epochs is not None or config.n_batches is not None
+    # a budget given by the scale or --set replaces imitation's whole, not one half of it
+    config = resolved(config, "bc", task, run, skip=BC_BUDGET if own_budget else ())
     if config.log_every <= 0:
         raise UserError("log_every must be a positive integer")
+    if (config.n_epochs is None) == (config.n_batches is None):
+        raise UserError("BC's budget is n_epochs or n_batches: set one, not both")
+    budget = config.n_epochs if config.n_epochs is not None else config.n_batches
+    if not isinstance(budget, int) or budget <= 0:
+        raise UserError(f"BC's budget must be a positive integer, got {budget!r}")
     trajectories = expert_trajectories(config, task)
     pairs = sum(len(t.acts) for t in trajectories)
     assert config.batch_size is not None and config.net_arch and config.activation
     if pairs < config.batch_size:
         raise UserError(f"the expert data has {pairs} pairs, fewer than batch_size")
+    # imitation's loader drops each epoch's last partial batch
+    total = budget * (pairs // config.batch_size) if config.n_epochs is not None else budget
+    due = set(evaluation_batches(total, max(config.total_steps // config.eval_every, 1)))
     env = task.make_env()
     policy = ActorCriticPolicy(
         env.observation_space,
@@ -349,7 +397,7 @@ def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
             device=config.device,
             custom_logger=library_logger(folder, TrainLog(run, lambda: batches + 1, "BC")),
         )
-        bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, "batch")
+        bar = Progress(total, f"{task.name} s{config.seed}", progress, "batch")
         evaluations = Evaluations(config, task, run, bar)
         run.begin()
         evaluations.sb3(0, trainer.policy)
@@ -358,15 +406,17 @@ def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
             nonlocal batches
             batches += 1
             bar.advance_to(batches)
-            if batches % config.eval_every == 0 or batches == config.total_steps:
+            if batches in due:
                 evaluations.sb3(batches, trainer.policy)
 
         trainer.train(
-            n_batches=config.total_steps,
+            n_epochs=config.n_epochs,
+            n_batches=config.n_batches,
             on_batch_end=on_batch_end,
             log_interval=config.log_every,
             progress_bar=False,
         )
+    assert batches == total, f"imitation's BC trained {batches} batches, not {total}"
     evaluations.finish()
 
 

@@ -17,6 +17,7 @@ from imitation.data import rollout
 from baselines.common import TrainLog, make_venv
 from baselines.imitation_methods import (
     EmbeddedPairRewardNet,
+    evaluation_batches,
     expert_trajectories,
     gail_net,
     library_logger,
@@ -54,14 +55,19 @@ def test_smoke_run_writes_a_complete_curve(tmp_path, hopper_expert, name):
     out = run_method(method, method.config("smoke", task="hopper"), tmp_path / name, progress=False)
     curve = pd.read_csv(out / "curve.csv")
     assert set(curve.columns) >= CURVE_COLUMNS
-    assert curve["step"].tolist() == [0, 500, 1000, 1500]
+    saved = json.loads((out / "config.json").read_text())["config"]
+    if name == "bc":  # steps are gradient batches (test_bc_budget_is_imitations_epochs)
+        last = int(curve["step"].iloc[-1])
+        assert curve["step"].tolist() == [0, *evaluation_batches(last, 3)]
+    else:
+        last = 1500
+        assert curve["step"].tolist() == [0, 500, 1000, 1500]
     assert np.isfinite(curve[sorted(CURVE_COLUMNS)].to_numpy()).all()
     status = json.loads((out / "status.json").read_text())
-    assert status["status"] == "complete" and status["steps"] == 1500
-    saved = json.loads((out / "config.json").read_text())["config"]
+    assert status["status"] == "complete" and status["steps"] == last
     assert saved["scale"] == "smoke"
     train = pd.read_csv(out / "train.csv")
-    assert train["step"].between(1, 1500).all()
+    assert train["step"].between(1, last).all()
     if name == "lwail-ppo":
         assert curve["pseudo_reward"].between(0, 1).all()
         assert train["critic/updates"].max() == 3  # pretraining at 500, updates at 1000, 1500
@@ -75,6 +81,36 @@ def test_smoke_run_writes_a_complete_curve(tmp_path, hopper_expert, name):
             f"{name.split('-')[0]}_seals_hopper_best_hp_eval.json"
         )
         assert saved["ppo"]["gamma"] == 0.995 and saved["ppo"]["n_envs"] == 2
+
+
+def test_bc_budget_is_imitations_epochs(tmp_path, hopper_expert):
+    method = get_method("bc")
+    out = run_method(method, method.config("smoke"), tmp_path / "bc", progress=False)
+    saved = json.loads((out / "config.json").read_text())["config"]
+    # hopper's tuned file: 20 epochs; smoke scale changes only the batch size
+    assert saved["n_epochs"] == 20 and saved["n_batches"] is None and saved["batch_size"] == 16
+    pairs = sum(len(t.acts) for t in expert_trajectories(method.config(), get_task("hopper")))
+    # imitation's data loader drops each epoch's last partial batch
+    status = json.loads((out / "status.json").read_text())
+    assert status["steps"] == pd.read_csv(out / "curve.csv")["step"].max() == 20 * (pairs // 16)
+
+
+def test_bc_budget_set_in_batches_replaces_imitations(tmp_path, hopper_expert):
+    method = get_method("bc")
+    out = run_method(method, method.config("smoke", n_batches=7), tmp_path / "bc", progress=False)
+    saved = json.loads((out / "config.json").read_text())["config"]
+    assert saved["n_epochs"] is None and saved["n_batches"] == 7
+    assert pd.read_csv(out / "curve.csv")["step"].tolist() == [0, 3, 5, 7]
+    both = method.config("smoke", n_batches=7, n_epochs=2)
+    with pytest.raises(UserError, match="set one, not both"):
+        run_method(method, both, tmp_path / "both", progress=False)
+    assert not (tmp_path / "both").exists()
+
+
+def test_bc_evaluations_spread_over_the_budget():
+    assert evaluation_batches(300, 20) == list(range(15, 301, 15))
+    assert evaluation_batches(10, 3) == [4, 7, 10]
+    assert evaluation_batches(2, 5) == [1, 2]  # fewer batches than evaluations: every batch
 
 
 @pytest.mark.parametrize("name", ["gail", "lwail-ppo"])
@@ -150,6 +186,9 @@ def test_tuned_values_fill_only_unset_fields():
     assert resolved.ppo.activation == "relu" and resolved.ppo.normalize_obs
     bc_values, _ = tuned_hyperparameters("bc", get_task("halfcheetah-mismatch"))
     assert bc_values["batch_size"] == 64 and bc_values["net_arch"] == (32, 32)
+    assert bc_values["n_epochs"] == 20 and "n_batches" not in bc_values
+    bc_maze, _ = tuned_hyperparameters("bc", get_task("maze2d-umaze"))
+    assert bc_maze["n_batches"] == 50_000 and "n_epochs" not in bc_maze  # train_imitation.py
     _, maze = tuned_hyperparameters("gail", get_task("maze2d-umaze"))
     assert "script defaults" in maze
 
