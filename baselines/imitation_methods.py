@@ -309,7 +309,7 @@ def expert_trajectories(config: RunConfig, task: Task) -> list[types.Trajectory]
         types.Trajectory(
             obs=ep.observations, acts=ep.actions, infos=None, terminal=bool(ep.terminations[-1])
         )
-        for ep in select_trajectories(episodes, config.num_trajectories)
+        for ep in select_trajectories(episodes, config.num_trajectories, config.trajectory_pool)
     ]
 
 

@@ -44,6 +44,10 @@ class RunConfig:
     """Minari dataset id of the expert data; None: the project's local one, else Minari's."""
     num_trajectories: int | None = 1
     """Expert trajectories used (1: the highest-return of the first 10; None: all)."""
+    trajectory_pool: int | None = None
+    """Choose the `num_trajectories` highest-return trajectories among the dataset's first
+    `trajectory_pool` (Table 6: the best 10 of 50, the release's). None: the release's rule for
+    one trajectory (the best of the first 10), the first k for k > 1."""
     subsample: int = 1
     """Keep one expert pair in every `subsample` (Table 6 uses 10)."""
 

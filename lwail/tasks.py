@@ -114,6 +114,18 @@ def _build() -> dict[str, Task]:
         _mujoco("walker2d", "Walker2d-v5", 17, 6, (1.629008, 4592.3), 400_000),
         _mujoco("ant", "Ant-v5", 105, 8, (-325.6, 3879.7), 600_000),
         _mujoco(
+            "ant-no-contacts",
+            "Ant-v5",
+            27,
+            8,
+            (-325.6, 3879.7),
+            600_000,
+            minari_expert_id=None,
+            env_kwargs={"include_cfrc_ext_in_observation": False},
+            description="Ant without contact forces in the observation: the state D4RL's Ant "
+            "had (its 84 contact dims were zeros)",
+        ),
+        _mujoco(
             "halfcheetah-mismatch",
             "HalfCheetah-v5",
             17,

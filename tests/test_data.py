@@ -272,6 +272,17 @@ def test_one_trajectory_is_the_best_of_the_first_ten():
         select_trajectories(episodes, 13)
 
 
+def test_table6_takes_the_best_of_a_pool_as_the_release_does():
+    returns = [float(r) for r in range(60)][::-1]  # the first episodes are the best
+    episodes = [fake_episode(100, r) for r in returns[10:] + returns[:10]]  # best 10 at 50-59
+    assert select_trajectories(episodes, 10, pool=50) == episodes[:10]  # of the first 50 only
+    assert select_trajectories(episodes, 10, pool=60) == episodes[50:]
+    demos = make_demonstrations(episodes, 10, 10, seed=0, pool=50)
+    assert demos.num_pairs == 10 * 10  # 10 trajectories of 100 steps, one pair in every 10
+    with pytest.raises(UserError, match="trajectory_pool 61 must be between"):
+        select_trajectories(episodes, 10, pool=61)
+
+
 def test_subsampling_keeps_one_pair_in_factor():
     rng = np.random.default_rng(0)
     ep = fake_episode(1000, 1.0)

@@ -30,7 +30,8 @@ APPENDIX = {
 
 
 def test_there_is_one_suite_per_table_and_figure_of_the_appendix():
-    assert sorted(suite_names()) == sorted([*APPENDIX, "demo"])  # and `make demo`'s own
+    # and `make demo`'s own, and issue 24's quick-scale evidence grid
+    assert sorted(suite_names()) == sorted([*APPENDIX, "demo", "evidence"])
 
 
 @pytest.mark.parametrize("name", sorted(APPENDIX))
@@ -63,7 +64,8 @@ def test_the_special_rows():
     table10 = load_suite("table10")
     assert table10.columns[-1] == "Maze2D" and "maze2d-medium" in table10.note
     assert load_suite("table4").row("All expert dataset").options == {"num_trajectories": "all"}
-    assert load_suite("table6").row("WDAIL_subsample").options == {"subsample": 10}
+    table6 = {"num_trajectories": 10, "trajectory_pool": 50, "subsample": 10}
+    assert load_suite("table6").row("WDAIL_subsample").options == table6
     assert load_suite("figure8").curves == (
         "true_reward_per_step",
         "pseudo_reward",
@@ -194,7 +196,7 @@ def test_bad_options_are_refused_when_the_grid_is_planned(tmp_path):
 
 
 def test_unknown_suites_and_files(tmp_path):
-    with pytest.raises(UserError, match="unknown suite 'table99'; valid: demo, figure8, figure9"):
+    with pytest.raises(UserError, match="unknown suite 'table99'; valid: demo, evidence, figure8, figure9"):
         load_suite("table99")
     with pytest.raises(UserError, match="cannot read suite file"):
         load_suite(str(tmp_path / "none.toml"))

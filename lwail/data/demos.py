@@ -19,24 +19,35 @@ RELEASE_POOL = 10
 """The release takes its one expert episode as the best of the dataset's first 10."""
 
 
-def select_trajectories(episodes: Sequence[Episode], k: int | str | None) -> list[Episode]:
+def select_trajectories(
+    episodes: Sequence[Episode], k: int | str | None, pool: int | None = None
+) -> list[Episode]:
     """The expert episodes a run imitates.
 
+    With no `pool` (the default):
     k = 1: the release's rule, the highest-return episode among the first 10.
     k > 1: the first k episodes (no rule is published for several; taking them in order keeps
     the choice independent of returns, so the set is an unbiased sample of the expert).
     k = None or "all": every episode.
+    With a `pool` P: the k highest-return episodes among the first P, in dataset order (the
+    release's Table 6 set: the best 10 of the first 50, docs/algorithm.md).
     """
     if k is None or k == "all":
         return list(episodes)
     if not isinstance(k, int) or k < 1:
         raise UserError(f"number of trajectories must be a positive integer or 'all', got {k!r}")
+    if pool is not None and not k <= pool <= len(episodes):
+        raise UserError(
+            f"trajectory_pool {pool} must be between the {k} trajectories and the dataset's "
+            f"{len(episodes)} episodes"
+        )
     if k > len(episodes):
         raise UserError(f"{k} trajectories requested, the dataset has {len(episodes)}")
-    if k == 1:
-        pool = episodes[:RELEASE_POOL]
-        return [max(pool, key=lambda ep: ep.episode_return)]
-    return list(episodes[:k])
+    if pool is None and k > 1:
+        return list(episodes[:k])
+    candidates = list(episodes[: RELEASE_POOL if pool is None else pool])
+    best = sorted(candidates, key=lambda ep: ep.episode_return, reverse=True)[:k]
+    return [ep for ep in candidates if any(ep is b for b in best)]
 
 
 def subsample(episode: Episode, factor: int, rng: np.random.Generator) -> np.ndarray:
@@ -69,11 +80,12 @@ def make_demonstrations(
     num_trajectories: int | str | None = 1,
     subsample_factor: int = 1,
     seed: int = 0,
+    pool: int | None = None,
 ) -> Demonstrations:
     """Select trajectories, subsample each (its own random offset), stack the pairs."""
     rng = np.random.default_rng(seed)
     obs, next_obs, actions = [], [], []
-    for ep in select_trajectories(episodes, num_trajectories):
+    for ep in select_trajectories(episodes, num_trajectories, pool):
         t = subsample(ep, subsample_factor, rng)
         obs.append(ep.observations[t])
         next_obs.append(ep.observations[t + 1])
@@ -141,10 +153,11 @@ def expert_demonstrations(
     num_trajectories: int | None = 1,
     subsample: int = 1,
     seed: int = 0,
+    pool: int | None = None,
 ) -> Demonstrations:
     """Load the task's expert dataset and cut the demonstrations a run learns from."""
     episodes = load_episodes(expert_dataset_id(task, dataset_id), task)
-    return make_demonstrations(episodes, num_trajectories, subsample, seed)
+    return make_demonstrations(episodes, num_trajectories, subsample, seed, pool)
 
 
 def demonstrations_for(config: RunConfig, task: Task) -> Demonstrations:
@@ -155,6 +168,7 @@ def demonstrations_for(config: RunConfig, task: Task) -> Demonstrations:
         num_trajectories=config.num_trajectories,
         subsample=config.subsample,
         seed=config.seed,
+        pool=config.trajectory_pool,
     )
 
 
@@ -162,7 +176,8 @@ def expert_provenance(config: RunConfig, task: Task) -> dict[str, Any]:
     """What a run records of its demonstrations: the dataset, and the D4RL-normalized score of
     the trajectories it imitates (the ceiling of its own score)."""
     dataset_id = expert_dataset_id(task, config.expert_dataset)
-    chosen = select_trajectories(load_episodes(dataset_id, task), config.num_trajectories)
+    episodes = load_episodes(dataset_id, task)
+    chosen = select_trajectories(episodes, config.num_trajectories, config.trajectory_pool)
     expert_return = float(np.mean([ep.episode_return for ep in chosen]))
     return {
         "expert_dataset_id": dataset_id,
