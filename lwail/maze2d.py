@@ -83,38 +83,48 @@ def env_kwargs(maze: str) -> dict[str, Any]:
 
 
 class D4RLMaze(gym.Wrapper):
-    """Fixed start and goal, flat (x, y, vx, vy) observation, D4RL's sparse reward.
+    """Fixed start and goal, flat (x, y, vx, vy) observation, D4RL's sparse or dense reward.
 
     reset: the goal sits exactly on the goal cell's centre (PointMaze adds uniform noise, D4RL's
     target is fixed); the ball starts at the start cell's centre plus N(0, start_noise) per axis
     (the release's start noise), clipped so that the ball stays inside its cell, at rest.
+    `options={"start_cell": (row, col)}` starts it in another free cell (the random data).
+    Reward: sparse, 1 within GOAL_RADIUS of the goal; dense, exp(-distance to the goal) (D4RL's
+    maze2d-*-dense, which the release's TD3 runs of Table 10 used).
     """
 
-    def __init__(self, env: gym.Env, maze_layout: Layout, start_noise: float = 0.3) -> None:
+    def __init__(
+        self, env: gym.Env, maze_layout: Layout, start_noise: float = 0.3, dense: bool = False
+    ) -> None:
         super().__init__(env)
         self.layout = maze_layout
         self.start_noise = start_noise
+        self.dense = dense
         self.goal_xy = maze_layout.cell_to_xy(maze_layout.goal)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        cells = {"reset_cell": np.array(self.layout.start), "goal_cell": np.array(self.layout.goal)}
+        start = tuple((options or {}).get("start_cell", self.layout.start))
+        if not self.layout.free(start):
+            raise ValueError(f"start cell {start} is not free in the {self.layout.name} maze")
+        cells = {"reset_cell": np.array(start), "goal_cell": np.array(self.layout.goal)}
         _, info = self.env.reset(seed=seed, options=cells)
         maze = self.env.unwrapped
         maze.goal = self.goal_xy.copy()
         maze.update_target_site_pos()
         # A ball of radius 0.1 in a unit cell: offsets beyond 0.4 would start it inside a wall.
         offset = np.clip(self.np_random.normal(0.0, self.start_noise, size=2), -0.4, 0.4)
-        qpos = self.layout.cell_to_xy(self.layout.start) + offset
+        qpos = self.layout.cell_to_xy(start) + offset
         maze.point_env.set_state(qpos, np.zeros(2))
         return self._obs(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         _, _, terminated, truncated, info = self.env.step(action)
         obs = self._obs()
-        reward = float(np.linalg.norm(obs[:2] - self.goal_xy) <= GOAL_RADIUS)
+        distance = float(np.linalg.norm(obs[:2] - self.goal_xy))
+        reward = float(np.exp(-distance)) if self.dense else float(distance <= GOAL_RADIUS)
         return obs, reward, terminated, truncated, info
 
     def _obs(self) -> np.ndarray:
@@ -122,10 +132,24 @@ class D4RLMaze(gym.Wrapper):
         return np.concatenate([data.qpos, data.qvel]).astype(np.float64)
 
 
-def wrapper(maze: str) -> Callable[[gym.Env], gym.Env]:
-    """The wrapper for PointMaze_<maze>-v3 that makes it D4RL's maze2d task."""
+def wrapper(maze: str, dense: bool = False) -> Callable[[gym.Env], gym.Env]:
+    """The wrapper for PointMaze_<maze>-v3 that makes it D4RL's maze2d task (sparse or dense)."""
     maze_layout = layout(maze)
-    return lambda env: D4RLMaze(env, maze_layout)
+    return lambda env: D4RLMaze(env, maze_layout, dense=dense)
+
+
+def free_cells(maze_layout: Layout) -> list[Cell]:
+    """Every cell of the maze that is not a wall, row by row."""
+    rows, cols = len(maze_layout.grid), len(maze_layout.grid[0])
+    return [(r, c) for r in range(rows) for c in range(cols) if maze_layout.free((r, c))]
+
+
+def random_starts(maze: str) -> Callable[[np.random.Generator], dict[str, Any]]:
+    """Reset options starting the ball in a uniformly random free cell: random-action episodes
+    from the fixed start stay near it, while D4RL's maze2d data (and so the ICVF trained on it)
+    cover the whole maze (results/checks/maze2d-coverage.md)."""
+    cells = free_cells(layout(maze))
+    return lambda rng: {"start_cell": cells[int(rng.integers(len(cells)))]}
 
 
 class WaypointController:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from lwail.errors import choose
 
@@ -39,6 +40,10 @@ class Task:
     """Keyword arguments computed on first use (a generated MuJoCo xml file, say)."""
     wrapper: Callable[[gym.Env], gym.Env] | None = None
     """Applied after gym.make: the fixed-start, flat-observation maze2d wrapper, say."""
+    random_starts: Callable[[np.random.Generator], dict[str, Any]] | None = None
+    """Reset options that spread the task-agnostic random data over the task (maze2d: a
+    uniformly random free cell, as D4RL's maze2d data cover the whole maze); None: the task's
+    own start."""
     description: str = ""
 
     def make_env(self, render_mode: str | None = None) -> gym.Env:
@@ -87,9 +92,10 @@ def _short_torso_kwargs() -> dict[str, Any]:
     return {"xml_file": str(short_torso_xml())}
 
 
-def _maze(name: str, maze: str, steps: int, ref: tuple[float, float]) -> Task:
+def _maze(name: str, maze: str, steps: int, ref: tuple[float, float], dense: bool = False) -> Task:
     from lwail import maze2d
 
+    reward = "dense, exp(-distance to the goal)" if dense else "sparse"
     return Task(
         name=name,
         env_id=f"PointMaze_{maze}-v3",
@@ -100,10 +106,12 @@ def _maze(name: str, maze: str, steps: int, ref: tuple[float, float]) -> Task:
         ref_max_score=ref[1],
         family="maze2d",
         paper_icvf_steps=200_000,
-        minari_expert_id=f"D4RL/pointmaze/{maze.lower()}-v2",
+        minari_expert_id=f"D4RL/pointmaze/{maze.lower()}{'-dense' if dense else ''}-v2",
         env_kwargs=maze2d.env_kwargs(maze),
-        wrapper=maze2d.wrapper(maze),
-        description=f"PointMaze {maze}: fixed start and goal as in D4RL maze2d, 4-dim observation",
+        wrapper=maze2d.wrapper(maze, dense),
+        random_starts=maze2d.random_starts(maze),
+        description=f"PointMaze {maze}: fixed start and goal as in D4RL maze2d, 4-dim "
+        f"observation, {reward} reward",
     )
 
 
@@ -139,6 +147,10 @@ def _build() -> dict[str, Task]:
         _maze("maze2d-umaze", "UMaze", 300, (23.85, 161.86)),
         _maze("maze2d-medium", "Medium", 600, (13.13, 277.39)),
         _maze("maze2d-large", "Large", 800, (6.7, 273.99)),
+        # D4RL's maze2d-*-dense-v1 reference scores (d4rl/pointmaze/__init__.py).
+        _maze("maze2d-umaze-dense", "UMaze", 300, (68.537689, 193.66285642381482), dense=True),
+        _maze("maze2d-medium-dense", "Medium", 600, (44.264742, 297.4552547777125), dense=True),
+        _maze("maze2d-large-dense", "Large", 800, (30.569041, 303.4857382709002), dense=True),
     ]
     return {t.name: t for t in tasks}
 

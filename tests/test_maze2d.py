@@ -93,3 +93,25 @@ def test_noisy_controller_is_reproducible_and_bounded():
     assert np.array_equal(actions, np.array([b(obs) for _ in range(50)]))
     assert actions.dtype == np.float32 and np.all(np.abs(actions) <= 1.0)
     assert len(np.unique(actions[:, 0])) > 1
+
+
+def test_dense_maze_rewards_exp_of_minus_the_distance_to_the_goal():
+    env = get_task("maze2d-medium-dense").make_env()
+    obs, _ = env.reset(seed=0)
+    obs, reward, *_ = env.step(np.zeros(2, dtype=np.float32))
+    goal = LAYOUTS["Medium"].cell_to_xy(LAYOUTS["Medium"].goal)
+    assert reward == pytest.approx(np.exp(-np.linalg.norm(obs[:2] - goal)))
+    assert 0 < reward < 1
+
+
+def test_random_data_starts_all_over_the_maze():
+    from lwail.data.random import collect_random
+    from lwail.maze2d import free_cells
+
+    maze = LAYOUTS["Medium"]
+    episodes = collect_random(get_task("maze2d-medium"), 6000, seed=0)  # 10 episodes of 600
+    starts = {maze.xy_to_cell(ep.observations[0, :2]) for ep in episodes}
+    assert len(starts) >= 5 and starts <= set(free_cells(maze))
+    env = get_task("maze2d-medium").make_env()
+    with pytest.raises(ValueError, match="not free"):
+        env.reset(seed=0, options={"start_cell": (0, 0)})  # a wall

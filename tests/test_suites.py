@@ -23,7 +23,7 @@ APPENDIX = {
     "table7": (MUJOCO, ["LWAIL+TD3 (original)", "LWAIL+PPO"]),
     "table8": (MUJOCO, ["LWAIL", "WDAIL+ICVF", "IQlearn+ICVF", "GAIL+ICVF"]),
     "table9": (("halfcheetah",), ["LWAIL", "SMODICE", "SAIL", "ORIL"]),
-    "table10": ((*MUJOCO, "maze2d-medium"), ["TD3", "TD3+Sigmoid reward"]),
+    "table10": ((*MUJOCO, "maze2d-medium-dense"), ["TD3", "TD3+Sigmoid reward"]),
     "figure8": (MUJOCO, ["LWAIL"]),
     "figure9": (MUJOCO, ["LWAIL", "No Embedding"]),
 }
@@ -62,7 +62,7 @@ def test_the_special_rows():
     assert table9.row("LWAIL").options == {"expert_dataset": "lwail/halfcheetah-mismatch/expert-v0"}
     assert all(r.method is None for r in table9.rows if r.paper_only)
     table10 = load_suite("table10")
-    assert table10.columns[-1] == "Maze2D" and "maze2d-medium" in table10.note
+    assert table10.columns[-1] == "Maze2D" and "maze2d-medium-dense" in table10.note
     assert load_suite("table4").row("All expert dataset").options == {"num_trajectories": "all"}
     table6 = {"num_trajectories": 10, "trajectory_pool": 50, "subsample": 10}
     assert load_suite("table6").row("WDAIL_subsample").options == table6

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from tqdm import tqdm
 
@@ -27,13 +29,19 @@ def random_dataset_id(task: Task, size: int = D4RL_SIZE, seed: int = 0) -> str:
 
 def collect_random(task: Task, size: int, seed: int, progress: bool = False) -> list[Episode]:
     """`size` transitions of uniform random actions, in episodes that end on termination or
-    at the task's time limit; the last episode is cut (truncated) at `size` steps."""
+    at the task's time limit; the last episode is cut (truncated) at `size` steps. Episodes
+    start where the task's `random_starts` says (maze2d: anywhere in the maze), else at its own
+    start."""
     env = task.make_env()
     low, high = env.action_space.low, env.action_space.high
-    actions = np.random.default_rng(seed).uniform(low, high, size=(size, len(low)))
-    actions = actions.astype(env.action_space.dtype)
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(low, high, size=(size, len(low))).astype(env.action_space.dtype)
+
+    def start_options() -> dict[str, Any] | None:
+        return task.random_starts(rng) if task.random_starts is not None else None
+
     episodes: list[Episode] = []
-    obs, _ = env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed, options=start_options())
     observations, rewards, terminated = [obs], [], False
     start = 0
     with tqdm(total=size, desc=f"random {task.name}", unit="step", disable=not progress) as bar:
@@ -57,10 +65,18 @@ def collect_random(task: Task, size: int, seed: int, progress: bool = False) -> 
                 bar.update(steps)
                 start = t + 1
                 if t < size - 1:
-                    obs, _ = env.reset()  # the env's own seeded generator continues
+                    obs, _ = env.reset(options=start_options())  # seeded generator goes on
                     observations, rewards = [obs], []
     env.close()
     return episodes
+
+
+TASK_START = "at the task's start"
+
+
+def starts_of(task: Task) -> str:
+    """Where the task's random episodes start, as its datasets record it."""
+    return TASK_START if task.random_starts is None else "anywhere (random_starts)"
 
 
 def random_dataset(task: Task, size: int = D4RL_SIZE, seed: int = 0, progress: bool = False) -> str:
@@ -70,11 +86,14 @@ def random_dataset(task: Task, size: int = D4RL_SIZE, seed: int = 0, progress: b
     dataset_id = random_dataset_id(task, size, seed)
     if dataset_id in local_dataset_ids():
         made = dataset_metadata(dataset_id).get("lwail", {})
-        if made.get("kind") == "random" and (made.get("size"), made.get("seed")) == (size, seed):
+        # Datasets made before `starts` was recorded all started at the task's start.
+        recipe = (made.get("size"), made.get("seed"), made.get("starts", TASK_START))
+        if made.get("kind") == "random" and recipe == (size, seed, starts_of(task)):
             return dataset_id
         # Someone put other data under this id (an import, say): never destroy it silently.
         raise UserError(
-            f"dataset {dataset_id} exists but is not {size} random steps from seed {seed} "
+            f"dataset {dataset_id} exists but is not {size} random steps from seed {seed}, "
+            f"starting {starts_of(task)} "
             f"(it holds: {made.get('kind', 'unknown data')}); delete it to regenerate"
         )
     episodes = collect_random(task, size, seed, progress)
@@ -84,6 +103,7 @@ def random_dataset(task: Task, size: int = D4RL_SIZE, seed: int = 0, progress: b
         "policy": "uniform random actions",
         "size": size,
         "seed": seed,
+        "starts": starts_of(task),
         "episodes": len(episodes),
         "mean_return": float(np.mean(returns)),
         "normalized_score": task.normalized_score(float(np.mean(returns))),

@@ -1,0 +1,64 @@
+"""The per-task tables of results/quick/README.md from the evidence grid's committed runs.
+
+For each task: every method's final score (the mean of its last 3 evaluations, the project's
+one definition), its best evaluation, its wall time, and the expert's own normalized score
+(the ceiling: the trajectory the runs imitate, as `config.json` records it, else the best of
+the first 10 episodes in the expert data's committed log).
+
+Usage: python bench/evidence_summary.py [results/quick/evidence/quick]
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+TASKS = ("hopper", "halfcheetah", "walker2d", "ant")
+LOGS = (ROOT / "results" / "quick" / "evidence" / "logs", ROOT / "results" / "evidence" / "logs")
+
+
+def final_and_best(run: Path) -> tuple[float, float, int, float]:
+    """(mean of the last 3 evaluations, best evaluation, its step, wall time in minutes)."""
+    with open(run / "curve.csv") as f:
+        curve = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    best = max(curve, key=lambda row: row["normalized_score"])
+    final = sum(row["normalized_score"] for row in curve[-3:]) / min(3, len(curve))
+    return final, best["normalized_score"], int(best["step"]), curve[-1]["wall_time_s"] / 60
+
+
+def ceiling(task: str, runs: list[Path]) -> str:
+    for run in runs:
+        score = json.loads((run / "config.json").read_text())["config"].get("expert_score")
+        if score is not None:
+            return f"{score:.1f}"
+    for logs in LOGS:
+        log = logs / f"data-expert-{task}.log"
+        if log.is_file():
+            scores = re.findall(r"episode (\d+): return \S+ \(normalized (\S+)\)", log.read_text())
+            return f"{max(float(s) for i, s in scores if int(i) < 10):.1f} (log)"
+    return "?"
+
+
+def main(root: Path) -> None:
+    for task in TASKS:
+        runs = sorted(
+            s.parent for s in root.glob(f"*/{task}/seed0/status.json")
+            if json.loads(s.read_text()).get("status") == "complete"
+        )  # fmt: skip
+        if not runs:
+            continue
+        print(f"\n### {task} (expert: {ceiling(task, runs)})\n")
+        print("| row | final (mean of last 3) | best (step) | wall |")
+        print("| --- | --- | --- | --- |")
+        for run in runs:
+            final, best, step, wall = final_and_best(run)
+            row = run.parent.parent.name
+            print(f"| {row} | {final:.1f} | {best:.1f} ({step}) | {wall:.0f} min |")
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "results/quick/evidence/quick")
