@@ -1,9 +1,13 @@
-"""The report: a small results tree of fake runs with known numbers -> frame, tables, PDF.
+"""The report: small results trees of fake runs with known numbers -> frame, cells, verdicts,
+REPORT.md, REPORT.pdf and the CSVs.
 
-The tree holds complete runs (Table 5's LWAIL on hopper over 3 seeds, Table 10's TD3 on all five
-columns, LWAIL with and without ICVF for Figures 8-9, a maze2d run with a saved critic), and
-runs that must be skipped: one still running, one failed, one without status.json, one with a
-corrupt curve.csv, one with a corrupt config.json.
+The main tree holds complete runs at quick scale: LWAIL on hopper over 3 seeds labelled Table 5
+(they also fill row 1 of Tables 4, 6, 7 and 8 and Figures 8-9), LWAIL on halfcheetah made
+outside a suite, TD3 on Table 10's five columns, No Embedding for Figure 9, Table 9's mismatched
+LWAIL, LWAIL with the release's difference input (it fills no paper cell), BC, a maze2d run with
+a saved critic; and runs that must be skipped: one interrupted (running, no process holds it),
+one failed, one without status.json, one with a corrupt curve.csv, one with a corrupt
+config.json. The files are written the way lwail/runs.py writes them.
 """
 
 from __future__ import annotations
@@ -14,25 +18,39 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from lwail.io import write_json, write_text
 from lwail.report.build import build_report
-from lwail.report.frame import COLUMNS, final_scores, load_results, skipped
+from lwail.report.cells import cell_matches, one_per_seed, paper_grids, with_settings
+from lwail.report.frame import COLUMNS, FINAL_EVALS, final_scores, load_results, skipped
 from lwail.report.paper import AVERAGE, paper_tables
-from lwail.report.tables import cells, iqm_interval, spec_for
+from lwail.report.provenance import runs_grid
+from lwail.report.stats import aggregate, iqm_interval
+from lwail.report.tables import Budget, Cell, cell_lines, iqm_grid, paper_spec, table_cells
+from lwail.report.verdicts import FAILS, FEW, HOLDS, UNTESTED, Comparison, Side, judge
 
-STEPS = (0, 10_000, 20_000)
+EVALUATIONS = 5
+"""A fixture run's evaluations, evenly spread from step 0 to its budget (a curve that stops
+short of it is not counted)."""
 LWAIL_HOPPER = (100.0, 110.0, 120.0)
-"""Final scores of Table 5's LWAIL on hopper, seeds 0-2: mean 110, sample std 10."""
-TD3 = {"hopper": 90.0, "halfcheetah": 70.0, "walker2d": 80.0, "ant": 60.0, "maze2d-medium": 100.0}
+"""Final scores of LWAIL on hopper, seeds 0-2: mean 110, sample std 10."""
+MAZE10 = paper_grids()["table10"].tasks[-1]
+"""Table 10's Maze2D column, as its suite names the task."""
+TD3 = {"hopper": 90.0, "halfcheetah": 70.0, "walker2d": 80.0, "ant": 60.0, MAZE10: 100.0}
+BUDGETS = {"quick": 200_000, "paper": 1_000_000}
+QUICK = Budget("quick", BUDGETS["quick"])
+PAPER = Budget("paper", BUDGETS["paper"])
 
 
-def curve_csv(final: float, pseudo: bool = False) -> str:
-    """Three evaluations rising linearly to `final`; true and pseudo rewards rising with it."""
+def curve_csv(final: float, budget: int, pseudo: bool = False) -> str:
+    """Five evaluations whose last three are final - 1, final, final + 1 (so the final score,
+    their mean, is `final`), and an earlier one that is not; rewards rising with them."""
+    scores = [0.0, final / 2, final - 1, final, final + 1]
+    steps = [budget * i // (EVALUATIONS - 1) for i in range(EVALUATIONS)]
     rows = []
-    for i, step in enumerate(STEPS):
-        score = final * i / (len(STEPS) - 1)
+    for i, (step, score) in enumerate(zip(steps, scores, strict=True)):
         row = {
             "step": step,
             "return": score * 30,
@@ -51,24 +69,37 @@ def curve_csv(final: float, pseudo: bool = False) -> str:
 
 def write_run(
     root: Path,
-    suite: str,
+    suite: str | None,
     row: str,
     method: str,
     task: str,
     seed: int,
     final: float,
     status: dict[str, Any] | None = None,
+    scale: str = "quick",
+    record: dict[str, Any] | None = None,
     **config: Any,
 ) -> Path:
-    folder = root / suite / row.replace(" ", "-") / task / f"seed{seed}"
-    labels = {"suite": suite, "row": row, "scale": "quick"}
-    full = {"task": task, "seed": seed, "scale": "quick", "num_trajectories": 1, "subsample": 1}
+    """A run folder as lwail/runs.py writes it. Only some config fields are written, as an
+    older run records fewer: the missing ones count as the method's defaults."""
+    folder = root / (suite or "plain") / row.replace(" ", "-") / task / f"seed{seed}"
+    labels = {"suite": suite, "row": row, "scale": scale} if suite else {}
+    steps = BUDGETS[scale]
+    full = {"task": task, "seed": seed, "scale": scale, "total_steps": steps, "device": "cpu"}
+    machine = {"host": "vm", "torch": "2.13.0+cpu", "python": "3.11.7", "threads": 1}
     write_json(
         folder / "config.json",
-        {"method": method, "labels": labels, "config": full | config, "machine": {}, "commit": "x"},
+        {
+            "method": method,
+            "labels": labels,
+            "config": full | config,
+            "machine": machine,
+            "commit": "abc1234-dirty",
+            **(record or {}),
+        },
     )
-    write_text(folder / "curve.csv", curve_csv(final, pseudo=method.startswith("lwail")))
-    write_json(folder / "status.json", status or {"status": "complete", "wall_time_s": 3.0})
+    write_text(folder / "curve.csv", curve_csv(final, steps, pseudo=method.startswith("lwail")))
+    write_json(folder / "status.json", status or {"status": "complete", "wall_time_s": 60.0})
     return folder
 
 
@@ -81,12 +112,17 @@ def build_tree(root: Path) -> Path:
     """The fake results tree described at the top."""
     for seed, final in enumerate(LWAIL_HOPPER):
         write_run(root, "table5", "LWAIL", "lwail", "hopper", seed, final, encoder="auto")
-    write_run(root, "table5", "LWAIL", "lwail", "halfcheetah", 0, 80.0, encoder="auto")
+    write_run(root, None, "lwail", "lwail", "halfcheetah", 0, 80.0, expert_score=95.0)
     for task, final in TD3.items():
         write_run(root, "table10", "TD3", "td3", task, 0, final)
     write_run(root, "figure9", "No Embedding", "lwail-noemb", "hopper", 0, 50.0, encoder="none")
     mismatch = {"encoder": "auto", "expert_dataset": "lwail/halfcheetah-mismatch/expert-v0"}
     write_run(root, "table9", "LWAIL", "lwail", "halfcheetah", 0, 24.0, **mismatch)
+    difference = {"critic": {"input_form": "difference"}}
+    write_run(
+        root, "evidence", "LWAIL (difference input)", "lwail", "hopper", 0, 70.0, **difference
+    )
+    write_run(root, None, "bc", "bc", "hopper", 0, 30.0)
     running = {"status": "running", "wall_time_s": 1.0}
     write_run(root, "table5", "PW-DICE", "lwail-pwdice", "hopper", 0, 1.0, running)
     failed = {"status": "failed", "reason": "diverged: critic/loss became nan\ntraceback"}
@@ -102,7 +138,7 @@ def build_tree(root: Path) -> Path:
 
 
 def write_maze_run(root: Path) -> Path:
-    """A maze2d LWAIL run on raw states that saved its critic (the critic.pt contract)."""
+    """A maze2d LWAIL run on raw states that saved its critic (as lwail.rewards does)."""
     import torch
 
     from lwail.critic import Critic
@@ -123,67 +159,167 @@ def report(results: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def table_cell(markdown: str, title: str, row: str, column: str) -> str:
-    """The cell (row, column) of the first Markdown table after the bold `title` line."""
+def filled_cells(root: Path) -> pd.DataFrame:
+    return one_per_seed(cell_matches(with_settings(final_scores(load_results(root)))))
+
+
+def table_cell(markdown: str, title: str, row: str, column: str) -> list[str]:
+    """The lines of cell (row, column) of the first Markdown table after a bold line that
+    starts with `title`."""
     block = markdown.split(f"**{title}")[1].split("\n\n")[1]
     lines = [line.strip("|").split(" | ") for line in block.strip().splitlines()]
     header = [h.strip() for h in lines[0]]
     body = {cells[0].strip(): cells for cells in lines[2:]}
-    return body[row][header.index(column)].strip()
+    return body[row][header.index(column)].strip().split("<br>")
 
 
-def test_frame_is_tidy_and_complete_runs_count(results: Path) -> None:
+# The frame: runs, final scores, skip reasons
+
+
+def test_frame_is_tidy_and_the_final_score_is_the_mean_of_the_last_3(results: Path) -> None:
+    assert FINAL_EVALS == 3
     frame = load_results(results)
     assert list(frame.columns) == list(COLUMNS)
     scores = final_scores(frame)
-    assert len(scores) == 3 + 1 + len(TD3) + 1 + 1 + 1
+    assert len(scores) == 3 + 1 + len(TD3) + 1 + 1 + 1 + 1 + 1
     lwail = scores[(scores["suite"] == "table5") & (scores["column"] == "hopper")]
-    assert sorted(lwail["final"]) == list(LWAIL_HOPPER)
-    assert set(lwail["final_step"]) == {STEPS[-1]}
-    assert scores.set_index("task").loc["maze2d-medium", "column"].tolist() == ["maze2d"] * 2
+    assert sorted(lwail["final"]) == pytest.approx(LWAIL_HOPPER)  # not the last evaluation
+    assert set(lwail["final_step"]) == {200_000} and set(lwail["evaluations"]) == {5}
+    assert lwail["r_pseudo_reward"].tolist() == pytest.approx([1.0] * 3)
+    assert set(lwail["budget"]) == {200_000} and set(lwail["wall_s"]) == {60.0}
+    assert scores[scores["task"].str.startswith("maze2d")]["column"].tolist() == ["maze2d"] * 2
 
 
 def test_skipped_runs_are_named_with_their_reason(results: Path) -> None:
     runs = skipped(load_results(results)).set_index("run")["reason"]
     assert len(runs) == 5
-    assert runs["table5/PW-DICE/hopper/seed0"] == "status running"
+    # status.json says running, but no process holds the folder: it was interrupted
+    assert runs["table5/PW-DICE/hopper/seed0"].startswith("interrupted")
     assert runs["table5/CURL/ant/seed0"] == "failed: diverged: critic/loss became nan"
     assert runs["table5/CURL/hopper/seed0"].startswith("curve.csv")
     assert "no status.json" in runs["table5/CURL/walker2d/seed0"]
     assert runs["table5/CURL/halfcheetah/seed0"].startswith("config.json unreadable")
 
 
-def test_cells_mean_sample_std_paper_and_difference(results: Path) -> None:
-    scores = final_scores(load_results(results))
-    table5 = scores[scores["suite"] == "table5"]
-    spec = spec_for("table5", table5, paper_tables()["table5"])
-    table = cells(table5, spec).set_index(["row", "column"])
-    hopper = table.loc[("LWAIL", "hopper")]
-    assert hopper["n"] == 3
-    assert hopper["mean"] == pytest.approx(110.0)
-    assert hopper["std"] == pytest.approx(10.0)  # sample std; the population std is 8.16
-    assert hopper["paper_mean"] == pytest.approx(110.52)
-    assert hopper["diff"] == pytest.approx(110.0 - 110.52)
-    assert table.loc[("LWAIL", "walker2d"), "n"] == 0
-    assert math.isnan(table.loc[("LWAIL", "walker2d"), "mean"])
-    assert math.isnan(table.loc[("LWAIL", AVERAGE), "mean"])
+# Cells from runs, not from suite labels
 
 
-def test_markdown_cells_show_ours_paper_difference_and_dashes(report: Path) -> None:
-    text = (report / "REPORT.md").read_text()
-    title = "Table 5: embedding methods (ours at scale quick)"
-    hopper = table_cell(text, title, "LWAIL", "hopper").split("<br>")
-    assert hopper == ["110.00 ± 10.00", "n=3, quick", "paper 110.52 ± 1.06", "Δ -0.52"]
-    assert table_cell(text, title, "LWAIL", "halfcheetah").startswith("80.00<br>n=1, quick")
-    walker = table_cell(text, title, "LWAIL", "walker2d").split("<br>")
-    assert walker == ["—", "paper 105.30 ± 2.33", "Δ —"]
-    assert table_cell(text, title, "LWAIL", "average").startswith("—")
-    assert table_cell(text, title, "PW-DICE", "hopper").startswith("—")
-    td3 = "Table 10: TD3 with and without a sigmoid on the true reward (ours at scale quick)"
-    average = table_cell(text, td3, "TD3", "average").split("<br>")
-    expected = np.mean(list(TD3.values()))
-    assert average == [f"{expected:.2f}", "paper 96.14", f"Δ {expected - 96.14:+.2f}"]
-    assert "table5/CURL/hopper/seed0 | complete | curve.csv" in text
+def cells_of(filled: pd.DataFrame, run: str) -> set[tuple[str, str, str]]:
+    mine = filled[filled["run"] == run]
+    return set(zip(mine["suite"], mine["row"], mine["column"], strict=True))
+
+
+def test_a_run_fills_every_cell_its_method_task_and_options_match(results: Path) -> None:
+    filled = filled_cells(results)
+    default = {
+        ("table4", "1 trajectory", "hopper"),
+        ("table5", "LWAIL", "hopper"),
+        ("table6", "LWAIL", "hopper"),
+        ("table7", "LWAIL+TD3 (original)", "hopper"),
+        ("table8", "LWAIL", "hopper"),
+        ("figure8", "LWAIL", "hopper"),
+        ("figure9", "LWAIL", "hopper"),
+    }
+    # labelled Table 5, it fills row 1 of Tables 4-8 and Figures 8-9 all the same
+    assert cells_of(filled, "table5/LWAIL/hopper/seed0") == default
+    # made outside any suite: the same cells, on its task
+    halfcheetah = {(s, r, "halfcheetah") for s, r, _ in default}
+    assert cells_of(filled, "plain/lwail/halfcheetah/seed0") == halfcheetah
+    assert cells_of(filled, "table9/LWAIL/halfcheetah/seed0") == {
+        ("table9", "LWAIL", "halfcheetah")
+    }  # the mismatched expert data is Table 9's option, and no other row's
+    assert cells_of(filled, "figure9/No-Embedding/hopper/seed0") == {
+        ("table5", "No Embedding", "hopper"),
+        ("figure9", "No Embedding", "hopper"),
+    }
+    assert cells_of(filled, f"table10/TD3/{MAZE10}/seed0") == {("table10", "TD3", "maze2d")}
+    # the release's critic input is an option no paper row sets; BC is in no paper table
+    assert not cells_of(filled, "evidence/LWAIL-(difference-input)/hopper/seed0")
+    assert not cells_of(filled, "plain/bc/hopper/seed0")
+    assert not cells_of(filled, "maze/LWAIL/maze2d-medium/seed0")  # lwail on raw states
+
+
+def test_options_tell_rows_apart_and_settings_name_them(tmp_path: Path) -> None:
+    subsampled = dict(paper_grids()["table6"].row("LWAIL_subsample").options)
+    write_run(tmp_path, None, "five", "lwail", "hopper", 0, 1.0, num_trajectories=5)
+    write_run(tmp_path, None, "all", "lwail", "hopper", 0, 1.0, num_trajectories=None)
+    write_run(tmp_path, None, "sub", "lwail", "ant", 0, 1.0, **subsampled)
+    write_run(tmp_path, None, "wdail", "wdail", "ant", 1, 1.0, **subsampled)
+    write_run(tmp_path, None, "part", "lwail", "ant", 2, 1.0, subsample=10)
+    filled = filled_cells(tmp_path)
+    assert cells_of(filled, "plain/five/hopper/seed0") == {("table4", "5 trajectories", "hopper")}
+    assert cells_of(filled, "plain/all/hopper/seed0") == {
+        ("table4", "All expert dataset", "hopper")
+    }
+    assert cells_of(filled, "plain/sub/ant/seed0") == {("table6", "LWAIL_subsample", "ant")}
+    assert cells_of(filled, "plain/wdail/ant/seed1") == {("table6", "WDAIL_subsample", "ant")}
+    assert not cells_of(filled, "plain/part/ant/seed2")  # every option of the row must agree
+    # LWAIL on raw states is Table 5's No Embedding row; on a saved ICVF file, LWAIL's
+    write_run(tmp_path, None, "raw", "lwail", "walker2d", 0, 1.0, encoder="none")
+    write_run(tmp_path, None, "file", "lwail", "walker2d", 1, 1.0, encoder="phi/icvf.pt")
+    filled = filled_cells(tmp_path)
+    assert ("table5", "No Embedding", "walker2d") in cells_of(filled, "plain/raw/walker2d/seed0")
+    assert ("table5", "LWAIL", "walker2d") in cells_of(filled, "plain/file/walker2d/seed1")
+    settings = with_settings(final_scores(load_results(tmp_path))).set_index("run")["setting"]
+    assert settings["plain/five/hopper/seed0"] == "lwail (num_trajectories=5)"
+    assert settings["plain/part/ant/seed2"] == "lwail (subsample=10)"
+
+
+def test_a_cell_takes_one_run_per_seed_and_a_copy_yields(tmp_path: Path) -> None:
+    original = write_run(tmp_path, "table4", "1 trajectory", "lwail", "hopper", 0, 100.0)
+    copy = {"reused_from": original.relative_to(tmp_path).as_posix()}
+    write_run(tmp_path, "table5", "LWAIL", "lwail", "hopper", 0, 100.0, record=copy)
+    write_run(tmp_path, "table5", "LWAIL", "lwail", "hopper", 1, 50.0, scale="paper")
+    filled = filled_cells(tmp_path)
+    table5 = filled[filled["suite"] == "table5"]
+    assert len(table5) == 2 and set(table5["scale"]) == {"quick", "paper"}  # one per budget
+    assert table5[table5["scale"] == "quick"]["run"].tolist() == [
+        original.relative_to(tmp_path).as_posix()
+    ]
+    # the provenance table says which cells a run matched but another run of its seed fills
+    scores = with_settings(final_scores(load_results(tmp_path)))
+    matches = cell_matches(scores)
+    grid = runs_grid(scores, matches, one_per_seed(matches))
+    fills = {row[0][0]: row[-1][0] for row in grid.rows}
+    assert fills["table5/LWAIL/hopper/seed0"] == "passed over: T4 T5 T6 T7 T8 F8 F9"
+    assert fills["table4/1-trajectory/hopper/seed0"] == "T4 T5 T6 T7 T8 F8 F9"
+
+
+# Small-sample rules
+
+
+def cell(values: tuple[float, ...], paper: float = 110.52) -> Cell:
+    seeds = tuple(range(len(values)))
+    mean = float(np.mean(values)) if values else math.nan
+    std = float(np.std(values, ddof=1)) if len(values) > 1 else math.nan
+    return Cell("LWAIL", "hopper", seeds, values, mean, std, paper, 1.06)
+
+
+def test_a_cell_shows_seeds_below_3_and_the_difference_only_at_the_papers_budget() -> None:
+    assert cell_lines(cell(()), QUICK, True) == ["—", "paper 110.52 ± 1.06 · 1M"]
+    assert cell_lines(cell((106.4,)), QUICK, True) == [
+        "106.40",
+        "seed 0 · 200k",
+        "paper 110.52 ± 1.06 · 1M",
+    ]  # no difference at 200k: not comparable
+    assert cell_lines(cell((100.0, 104.0)), QUICK, False) == [
+        "102.00 (mean)",
+        "s0 100.00, s1 104.00 · 200k",
+    ]
+    three = cell_lines(cell(LWAIL_HOPPER), PAPER, True)
+    assert three == ["110.00 ± 10.00", "3 seeds · 1M", "paper 110.52 ± 1.06 · 1M", "Δ -0.52"]
+
+
+def test_the_iqm_is_a_mean_at_3_runs_and_has_an_interval_only_from_3_seeds_a_task() -> None:
+    one_each = aggregate([np.array([1.0]), np.array([5.0])])
+    assert one_each.name == "mean" and not one_each.has_interval
+    assert one_each.value == pytest.approx(3.0)
+    three = aggregate([np.array([1.0, 2.0, 30.0])])
+    assert three.name == "mean" and three.has_interval and three.value == pytest.approx(11.0)
+    four = aggregate([np.array([1.0, 2.0, 3.0, 30.0])])
+    assert four.name == "IQM" and four.value == pytest.approx(2.5)  # the 25% trim drops 1 a side
+    mixed = aggregate([np.array([1.0, 2.0, 3.0]), np.array([4.0])])
+    assert not mixed.has_interval  # one task below 3 seeds: no interval at all
 
 
 def test_iqm_interval_contains_the_iqm() -> None:
@@ -196,31 +332,158 @@ def test_iqm_interval_contains_the_iqm() -> None:
     assert iqm == pytest.approx(pooled[2:-2].mean())  # 9 scores: trim int(0.25 * 9) = 2 a side
 
 
-def test_report_iqm_rows(report: Path) -> None:
+def test_table_cells_and_iqm_rows(results: Path) -> None:
+    filled = filled_cells(results)
+    spec = paper_spec(paper_tables()["table5"])
+    runs = filled[filled["suite"] == "table5"]
+    cells = {(c.row, c.column): c for c in table_cells(runs, spec)}
+    hopper = cells["LWAIL", "hopper"]
+    assert hopper.n == 3 and hopper.mean == pytest.approx(110.0) and hopper.std == pytest.approx(10)
+    assert hopper.paper_mean == pytest.approx(110.52)
+    assert cells["LWAIL", "walker2d"].n == 0 and math.isnan(cells["LWAIL", AVERAGE].mean)
+    grid = {row[0][0]: row for row in iqm_grid(runs, spec).rows}
+    # LWAIL: hopper has 3 seeds, halfcheetah 1, so 4 runs: an IQM, and no interval
+    assert grid["LWAIL"][1:] == [["105.00"], ["n/a"], ["2"], ["4"]]
+    assert grid["No Embedding"][1:] == [["50.00 (mean)"], ["n/a"], ["1"], ["1"]]
+
+
+# Verdicts
+
+
+def runs_of(**rows: dict[str, list[float]]) -> pd.DataFrame:
+    """A claim's runs: row -> {column: final scores}."""
+    found = [
+        {"row": row, "column": column, "final": value}
+        for row, columns in rows.items()
+        for column, values in columns.items()
+        for value in values
+    ]
+    return pd.DataFrame(found)
+
+
+def test_verdicts_need_3_seeds_and_separated_intervals() -> None:
+    beats = Comparison(Side("A"), Side("B"))
+    apart = runs_of(A={"hopper": [100, 101, 102]}, B={"hopper": [50, 51, 52]})
+    assert judge(beats, apart, QUICK, {}).verdict == HOLDS
+    close = runs_of(A={"hopper": [100, 60, 102]}, B={"hopper": [50, 101, 52]})
+    assert judge(beats, close, QUICK, {}).verdict == FAILS
+    not_beats = Comparison(Side("A"), Side("B"), beats=False)
+    assert judge(not_beats, apart, QUICK, {}).verdict == FAILS
+    assert judge(not_beats, close, QUICK, {}).verdict == HOLDS
+    few = runs_of(A={"hopper": [100]}, B={"hopper": [50, 51, 52]})
+    outcome = judge(beats, few, QUICK, {})
+    assert outcome.verdict == FEW and outcome.direction == "agrees"
+    assert judge(not_beats, few, QUICK, {}).direction == "disagrees"
+    assert judge(beats, runs_of(A={"hopper": [1]}), QUICK, {}).verdict == UNTESTED
+    elsewhere = runs_of(A={"hopper": [1, 2, 3]}, B={"ant": [1, 2, 3]})
+    assert judge(beats, elsewhere, QUICK, {}).verdict == UNTESTED  # no task in common
+
+
+def test_a_number_the_paper_quotes_is_tested_only_at_its_budget() -> None:
+    beats = Comparison(Side("LWAIL"), Side("SMODICE"))
+    runs = runs_of(LWAIL={"halfcheetah": [30, 31, 32]})
+    assert judge(beats, runs, QUICK, {"SMODICE": 23.2}).verdict == UNTESTED
+    assert judge(beats, runs, PAPER, {"SMODICE": 23.2}).verdict == HOLDS
+    positive = Comparison(Side("LWAIL", "final"), 0.0)
+    assert judge(positive, runs, QUICK, {}).verdict == HOLDS  # a plain number has no budget
+
+
+# The report: Markdown, PDF, CSVs
+
+
+def test_markdown_cells_hold_ours_beside_the_papers(report: Path) -> None:
     text = (report / "REPORT.md").read_text()
-    cell = table_cell(text, "IQM over tasks, scale quick", "LWAIL", "IQM [95% CI]")
-    iqm, low, high = map(float, re.findall(r"-?\d+\.\d+", cell))
-    assert low <= iqm <= high
+    table5 = "Table 5: embedding methods: ours at quick scale, 200k env steps"
+    assert table_cell(text, table5, "LWAIL", "hopper") == [
+        "110.00 ± 10.00",
+        "3 seeds · 200k",
+        "paper 110.52 ± 1.06 · 1M",
+    ]
+    assert table_cell(text, table5, "LWAIL", "halfcheetah")[:2] == ["80.00", "seed 0 · 200k"]
+    assert table_cell(text, table5, "No Embedding", "hopper")[0] == "50.00"
+    assert table_cell(text, table5, "LWAIL", "walker2d") == ["—", "paper 105.30 ± 2.33 · 1M"]
+    table4 = "Table 4: multiple expert trajectories: ours at quick scale"
+    assert table_cell(text, table4, "1 trajectory", "hopper")[0] == "110.00 ± 10.00"
+    table10 = "Table 10: TD3 with and without a sigmoid on the true reward: ours at quick"
+    average = table_cell(text, table10, "TD3", "average")
+    assert average == [
+        f"{np.mean(list(TD3.values())):.2f}",
+        "over tasks · 200k",
+        "paper 96.14 · 1M",
+    ]
+    assert table_cell(text, table10, "TD3", "maze2d")[:2] == ["100.00", "seed 0 · 200k"]
+    assert "table5/CURL/hopper/seed0 | complete | curve.csv" in text
 
 
-def test_pdf_holds_the_tables_and_figures(report: Path) -> None:
+def test_pdf_has_the_verdicts_first_the_numbers_and_numbered_pages(report: Path) -> None:
     from pypdf import PdfReader
 
     reader = PdfReader(report / "REPORT.pdf")
     pages = [page.extract_text() for page in reader.pages]
-    every = "\n".join(pages)
-    assert "No Embedding" in every and "110.00 ± 10.00" in every and "paper 110.52" in every
-    figures = sorted((report / "figures").glob("*.png"))
-    names = {f.stem for f in figures}
-    assert {"table5-quick-curves", "table10-quick-curves", "figure8-quick", "figure9-quick"} <= (
-        names
-    )
+    first = pages[0]
+    assert "LWAIL reproduction report" in first and "Verdicts" in first
+    for claim in ("Table 5: ICVF beats PW-DICE, CURL", "Table 10: a sigmoid", "Figure 9"):
+        assert claim in first
+    assert "too few seeds to say" in first and "A comparison uses the tasks" in first
+    assert "Contents" in pages[1]
+    for number, page in enumerate(pages, start=1):
+        assert page.rstrip().endswith(f"{number} / {len(pages)}")
+    every = re.sub(r"\s+", " ", "\n".join(pages))
+    for shown in ("110.00 ± 10.00", "paper 110.52 ± 1.06", "90.00", "paper 105.54", "paper 120.14"):
+        assert shown in every
+    assert "Figure 8, quick scale" in every and "Figure 9, quick scale" in every
+    assert len(pages) >= 8
+
+
+def test_figures_and_heatmap_are_drawn(report: Path) -> None:
+    names = {f.stem for f in (report / "figures").glob("*.png")}
+    assert {"table5-quick-200k-curves", "table10-quick-200k-curves"} <= names
+    assert {"figure8-quick-200k", "figure9-quick-200k", "no-suite-quick-curves"} <= names
+    assert "evidence-quick-curves" in names  # a suite's own grid, named as `lwail demo`'s is
     assert any(name.startswith("heatmap-maze") for name in names)
-    assert {f.with_suffix(".pdf").name for f in figures} <= {
-        f.name for f in (report / "figures").glob("*.pdf")
-    }
-    tables = len(paper_tables()) + 2  # the paper's, plus the runs' own suites figure9 and maze
-    assert len(reader.pages) >= tables + len(figures)
+    pdfs = {f.stem for f in (report / "figures").glob("*.pdf")}
+    assert names == pdfs
+    text = (report / "REPORT.md").read_text()
+    assert "Pseudo-reward of `maze/LWAIL/maze2d-medium/seed0`'s final critic" in text
+    assert "The expert path is not drawn" in text  # its dataset is not on this machine
+
+
+def test_the_scores_come_out_as_csv(report: Path, results: Path) -> None:
+    scores = pd.read_csv(report / "scores.csv")
+    counted = final_scores(load_results(results))
+    assert len(scores) == 5 * len(counted) and scores["run"].nunique() == len(counted)
+    finals = pd.read_csv(report / "final_scores.csv").set_index("run")
+    assert finals.loc["table5/LWAIL/hopper/seed1", "final"] == pytest.approx(110.0)
+    assert finals.loc["plain/bc/hopper/seed0", "setting"] == "bc"
+    cells = pd.read_csv(report / "cells.csv")
+    hopper = cells[(cells["table"] == "table5") & (cells["row"] == "LWAIL")]
+    hopper = hopper[hopper["column"] == "hopper"].iloc[0]
+    assert hopper["n"] == 3 and hopper["paper_mean"] == pytest.approx(110.52)
+    assert not hopper["comparable"]
+
+
+def test_a_tree_where_nothing_counts_still_gives_a_report(tmp_path: Path) -> None:
+    write_run(
+        tmp_path / "runs", "table5", "CURL", "lwail-curl", "ant", 0, 1.0, {"status": "failed"}
+    )
+    built = build_report(tmp_path / "runs", tmp_path / "out")
+    assert built.counted == 0 and built.skipped == 1 and built.pdf.is_file()
+    assert "no run fills its cells" in (tmp_path / "out" / "REPORT.md").read_text()
+
+
+def test_typeset_text_is_never_read_as_markup(tmp_path: Path) -> None:
+    import typst
+    from pypdf import PdfReader
+
+    from lwail.report.document import Document, Section, Text
+    from lwail.report.typeset import source
+
+    odd = 'a "quote", a \\ backslash, #hash $dollar$ *star* _under_ [bracket] <tag> @at'
+    document = Document("t", [Text(f"{odd} and `code #x`")], [Section("s #1", [Text(odd)])])
+    path = tmp_path / "t.pdf"
+    path.write_bytes(typst.compile(source(document).encode(), ignore_system_fonts=True))
+    text = " ".join(p.extract_text() for p in PdfReader(path).pages)
+    assert "#hash $dollar$ *star* _under_ [bracket] <tag> @at" in re.sub(r"\s+", " ", text)
 
 
 def test_heatmap_of_a_toy_reward_masks_the_walls() -> None:
@@ -239,9 +502,38 @@ def test_heatmap_of_a_toy_reward_masks_the_walls() -> None:
     def toy(xy: np.ndarray) -> np.ndarray:
         return -np.linalg.norm(xy - goal, axis=1)
 
-    figure = reward_heatmap(toy, maze, "toy")
+    path = np.array([maze.cell_to_xy(maze.start), goal])
+    figure = reward_heatmap(toy, maze, "toy", [path])
     image = figure.axes[0].images[0].get_array()
     assert np.isnan(np.asarray(image.filled(np.nan))).sum() == (grid == 1).sum() * 144
+    assert any(line.get_label() == "expert path" for line in figure.axes[0].get_lines())
+
+
+def test_the_expert_path_is_the_trajectory_the_run_imitated() -> None:
+    from lwail.data.store import make_episode, save_dataset
+    from lwail.report.heatmap import ExpertPath, expert_path
+    from lwail.tasks import get_task
+
+    task = get_task("maze2d-medium")
+    steps = 20
+    xy = np.stack([np.linspace(-2.5, 2.5, steps + 1), np.zeros(steps + 1)], axis=1)
+    velocity = np.tile([5.0 / steps / 0.1, 0.0], (steps + 1, 1))  # the speed the steps imply
+    episode = make_episode(
+        np.hstack([xy, velocity]),
+        np.zeros((steps, 2)),
+        np.ones(steps),
+        np.zeros(steps, dtype=bool),
+        np.eye(1, steps, steps - 1, dtype=bool)[0],
+    )
+    dataset = "test/maze2d-medium/expert-v0"
+    save_dataset(dataset, [episode], task, {}, algorithm_name="line", description="a line")
+    config = {"task": task.name, "expert_dataset_id": dataset, "num_trajectories": 1}
+    path = expert_path(config)
+    assert isinstance(path, ExpertPath) and len(path.paths) == 1
+    assert path.paths[0].shape == (steps + 1, 2)
+    assert path.step == pytest.approx(0.25) and path.speed == pytest.approx(2.5)
+    absent = expert_path({**config, "expert_dataset_id": "test/maze2d-medium/none-v0"})
+    assert absent == "its expert dataset test/maze2d-medium/none-v0 is not on this machine"
 
 
 def test_cli_report_and_bad_input(
@@ -259,6 +551,7 @@ def test_cli_report_and_bad_input(
     assert main(args) == 0
     text = (tmp_path / "REPORT.md").read_text()
     assert "Table 10" in text and "Table 5" not in text
+    assert (tmp_path / "REPORT.pdf").is_file() and (tmp_path / "final_scores.csv").is_file()
 
 
 def test_paper_tables_match_the_appendix_shape() -> None:
@@ -273,15 +566,3 @@ def test_paper_tables_match_the_appendix_shape() -> None:
         values = table.values.pivot(index="row", columns="column", values="paper_mean")
         means = values[list(table.columns)].mean(axis=1)
         assert np.allclose(means, values[AVERAGE], atol=0.011), table.name
-
-
-def test_figures_8_and_9_select_standard_lwail_and_no_embedding(results: Path) -> None:
-    from lwail.report.build import standard_lwail, without_icvf
-    from lwail.report.frame import counted
-
-    runs = counted(load_results(results))
-    standard = set(standard_lwail(runs)["run"])
-    assert standard == {f"table5/LWAIL/hopper/seed{s}" for s in range(3)} | {
-        "table5/LWAIL/halfcheetah/seed0"
-    }  # not Table 9's mismatched expert, nor the maze run on raw states
-    assert set(without_icvf(runs)["run"]) == {"figure9/No-Embedding/hopper/seed0"}

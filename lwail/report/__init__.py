@@ -1,3 +1,4 @@
-"""The report: run folders -> one tidy frame (`frame.load_results`) -> the paper's tables with
-ours beside them, IQM aggregates, learning curves, Figures 8-9, the maze2d heat map ->
-REPORT.md and REPORT.pdf (`build.build_report`; `lwail report` on the command line)."""
+"""The report: run folders -> one tidy frame (`frame`) -> the paper's cells each run fills
+(`cells`) -> tables and a verdict per claim (`tables`, `stats`, `verdicts`) -> sections
+(`sections`) -> REPORT.md and a typeset REPORT.pdf (`document`, `typeset`), figures and the
+scores as CSV (`data`); `build.build_report`, `lwail report` on the command line."""

@@ -14,9 +14,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     built = build_report(Path(args.results), Path(args.out), args.suite)
     print(
-        f"report written: {built.markdown}, {built.pdf} and {len(built.figures)} figure files "
-        f"({built.counted} runs counted, {built.skipped} skipped) "
-        f"in {time.perf_counter() - start:.1f} s"
+        f"report written: {built.markdown}, {built.pdf}, {len(built.figures)} figure files and "
+        f"{', '.join(p.name for p in built.data)} ({built.counted} runs counted, "
+        f"{built.skipped} skipped) in {time.perf_counter() - start:.1f} s"
     )
     return 0
 
@@ -29,7 +29,9 @@ def register(commands: Any) -> None:
         "report", help="tables and figures from the run folders: REPORT.md and REPORT.pdf"
     )
     parser.add_argument(
-        "--suite", help="one suite only: table4 ... table10, or any suite the runs name"
+        "--suite",
+        help="table4 ... table10, figure8, figure9: that table or figure alone, from every run; "
+        "another suite the runs name: only its runs",
     )
     parser.add_argument(
         "--results", default=str(PROJECT_ROOT / "results"), help="default: results/"

@@ -1,44 +1,43 @@
-"""The report as sections of blocks (text, tables, figures), and its two renderings: REPORT.md
-(tables in Markdown, figures linked as PNG) and REPORT.pdf (each section's text and tables as
-monospace pages, then each of its figures on a page of its own)."""
+"""The report as a document of blocks (text, tables, figures): a title page, then sections. It
+is written twice: REPORT.md (Markdown tables, figures linked as PNG) and REPORT.pdf
+(`lwail.report.typeset`, from the same blocks and the figures' PDF files).
+
+Text is Markdown-light so that both renderings read it: paragraphs, "- " bullet lines,
+`inline code`.
+"""
 
 from __future__ import annotations
 
-import textwrap
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
 from lwail.io import write_text, write_with
-from lwail.report.render import markdown, text, text_pages
 from lwail.report.tables import Grid
 
 FIGURES = "figures"
-PNG_DPI = 110
-WRAP = 150
+PNG_DPI = 130
 
 
 @dataclass(frozen=True)
 class Text:
-    """Prose (Markdown-light: the same text reads in the PDF)."""
-
     body: str
 
 
 @dataclass(frozen=True)
 class Table:
-    title: str
+    caption: str
     grid: Grid
 
 
 @dataclass(frozen=True)
 class Plot:
-    """A figure, saved as figures/<name>.png and .pdf."""
+    """A figure, saved as figures/<name>.png and .pdf, with its caption."""
 
     name: str
-    title: str
+    caption: str
     figure: Figure
 
 
@@ -50,14 +49,23 @@ class Section:
     title: str
     blocks: list[Block] = field(default_factory=list)
 
+
+@dataclass(frozen=True)
+class Document:
+    title: str
+    front: list[Block]
+    """The title page: the summary and the verdicts."""
+    sections: list[Section]
+
     def plots(self) -> list[Plot]:
-        return [b for b in self.blocks if isinstance(b, Plot)]
+        blocks = [*self.front, *(b for s in self.sections for b in s.blocks)]
+        return [b for b in blocks if isinstance(b, Plot)]
 
 
-def write_figures(sections: list[Section], out: Path) -> list[Path]:
+def write_figures(document: Document, out: Path) -> list[Path]:
     """Every figure as PNG and PDF under out/figures; the paths written."""
     written = []
-    for plot in (p for s in sections for p in s.plots()):
+    for plot in document.plots():
         for fmt in ("png", "pdf"):
             path = out / FIGURES / f"{plot.name}.{fmt}"
             write_with(path, lambda tmp, f=plot.figure, fmt=fmt: _save(f, tmp, fmt))
@@ -69,51 +77,34 @@ def _save(figure: Figure, path: Path, fmt: str) -> None:
     figure.savefig(path, format=fmt, dpi=PNG_DPI if fmt == "png" else None)
 
 
+def markdown_table(grid: Grid) -> str:
+    """A Markdown table; a cell's lines are joined by <br>."""
+
+    def line(cells: list[str]) -> str:
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+    body = [line(["<br>".join(x for x in cell if x) for cell in row]) for row in grid.rows]
+    return "\n".join([line(grid.header), line(["---"] * len(grid.header)), *body])
+
+
 def _markdown_block(block: Block) -> str:
     if isinstance(block, Text):
         return block.body
     if isinstance(block, Table):
-        return f"**{block.title}**\n\n{markdown(block.grid)}"
+        return f"**{block.caption}**\n\n{markdown_table(block.grid)}"
     link = f"{FIGURES}/{block.name}"
-    return f"![{block.title}]({link}.png)\n\n*{block.title}* ([PDF]({link}.pdf))"
+    return f"![{block.name}]({link}.png)\n\n*{block.caption}* ([PDF]({link}.pdf))"
 
 
-def write_markdown(title: str, sections: list[Section], path: Path) -> None:
-    parts = [f"# {title}"]
-    for section in sections:
+def anchor(title: str) -> str:
+    """GitHub's anchor of a Markdown heading."""
+    return re.sub(r"[^\w\- ]", "", title.lower()).replace(" ", "-")
+
+
+def write_markdown(document: Document, path: Path) -> None:
+    parts = [f"# {document.title}", *(_markdown_block(b) for b in document.front), "## Contents"]
+    parts.append("\n".join(f"- [{s.title}](#{anchor(s.title)})" for s in document.sections))
+    for section in document.sections:
         parts.append(f"## {section.title}")
         parts += [_markdown_block(b) for b in section.blocks]
     write_text(path, "\n\n".join(parts) + "\n")
-
-
-def _wrapped(body: str) -> list[str]:
-    return [
-        wrapped
-        for line in body.splitlines()
-        for wrapped in (textwrap.wrap(line, WRAP, subsequent_indent="  ") or [""])
-    ]
-
-
-def section_lines(section: Section) -> list[str]:
-    """A section's text and tables as fixed-width lines (figures named, drawn on later pages)."""
-    lines = [section.title, "=" * len(section.title), ""]
-    for block in section.blocks:
-        if isinstance(block, Text):
-            lines += [*_wrapped(block.body), ""]
-        elif isinstance(block, Table):
-            lines += [block.title, "", *text(block.grid), ""]
-        else:
-            lines += [f"[figure on a following page: {block.title}]", ""]
-    return lines
-
-
-def write_pdf(title: str, sections: list[Section], path: Path) -> None:
-    def render(tmp: Path) -> None:
-        with PdfPages(tmp, metadata={"Title": title}) as pdf:
-            for section in sections:
-                for page in text_pages(section_lines(section)):
-                    pdf.savefig(page)
-                for plot in section.plots():
-                    pdf.savefig(plot.figure)
-
-    write_with(path, render)

@@ -1,13 +1,15 @@
 """The report's figures, as matplotlib `Figure`s (no pyplot, no display, no LaTeX).
 
-Learning curves (normalized score vs env step, mean and a std band over seeds, one panel per
-task, one line per row), Figures 8 and 9 (pseudo-reward against the true reward per step over
-training) and the maze2d reward heat map (section 4.1).
+Learning curves (normalized score against env step, one panel per task, one line per row;
+BC, whose step is a gradient batch, on panels of its own), Figures 8 and 9 (pseudo-reward and
+true reward per step over training) and the maze2d reward heat map (section 4.1). Seeds are
+drawn one by one below MIN_SEEDS, as a mean and a ± std band from there on. Titles are short:
+what a figure shows in full is its caption in the document.
 """
 
 from __future__ import annotations
 
-import textwrap
+import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -15,15 +17,22 @@ import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import FuncFormatter
+
+from lwail.report.frame import BATCH_STEPS, correlation
+from lwail.report.stats import MIN_SEEDS
+from lwail.report.tables import PAPER_STEPS
 
 if TYPE_CHECKING:
     from lwail.maze2d import Layout
 
-PANEL = (3.4, 2.8)
-"""Inches per panel."""
-MIN_WIDTH = 7.0
-"""Inches: room for a figure's title above a single panel."""
+WIDTH = 7.0
+"""Inches: the PDF's text width."""
+PANEL_HEIGHT = 2.1
+PER_ROW = 3
+"""Panels per row of a learning-curve figure (a pseudo-reward figure has one task a row)."""
 TRUE_COLOR = "tab:gray"
 
 
@@ -33,20 +42,46 @@ def band(runs: pd.DataFrame, value: str) -> pd.DataFrame:
     return stats.fillna({"std": 0.0}).reset_index()
 
 
-def _panels(rows: int, columns: int) -> tuple[Figure, np.ndarray]:
-    width = max(PANEL[0] * columns, MIN_WIDTH)
-    figure = Figure(figsize=(width, PANEL[1] * rows + 0.5), layout="constrained")
-    return figure, figure.subplots(rows, columns, squeeze=False)
+def _panels(count: int, per_row: int, extra_height: float = 0.4) -> tuple[Figure, list[Axes]]:
+    rows, columns = math.ceil(count / per_row), min(count, per_row)
+    width = WIDTH * max(columns, 2) / max(per_row, 2)  # panels keep their width; 2 at least
+    figure = Figure(figsize=(width, PANEL_HEIGHT * rows + extra_height), layout="constrained")
+    axes = figure.subplots(rows, columns, squeeze=False).ravel()
+    for ax in axes[count:]:
+        ax.set_visible(False)
+    for ax in axes[:count]:
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: _steps(x)))
+    return figure, list(axes[:count])
 
 
-def _plot_band(
-    ax: Axes, stats: pd.DataFrame, label: str, color: str | None = None, style: str = "-"
+def _steps(x: float) -> str:
+    """Tick labels: 0, 500, 200k, 1M."""
+    if abs(x) >= 1_000_000:
+        return f"{x / 1_000_000:g}M"
+    return f"{x / 1000:g}k" if abs(x) >= 1000 else f"{x:g}"
+
+
+def draw_seeds(
+    ax: Axes, runs: pd.DataFrame, value: str, color: str | None = None, style: str = "-"
 ) -> str:
-    """Draw mean and band; return the line's colour."""
-    (line,) = ax.plot(stats["step"], stats["mean"], style, label=label, color=color, lw=1.2)
-    low, high = stats["mean"] - stats["std"], stats["mean"] + stats["std"]
-    ax.fill_between(stats["step"], low, high, color=line.get_color(), alpha=0.2, linewidth=0)
-    return line.get_color()
+    """`value` against step: each seed (run) on its own below MIN_SEEDS, else the mean and a
+    ± std band. Returns the colour used."""
+    if runs["run"].nunique() >= MIN_SEEDS:
+        stats = band(runs, value)
+        (line,) = ax.plot(stats["step"], stats["mean"], style, color=color, lw=1.2)
+        low, high = stats["mean"] - stats["std"], stats["mean"] + stats["std"]
+        ax.fill_between(stats["step"], low, high, color=line.get_color(), alpha=0.2, lw=0)
+        return line.get_color()
+    for _, run in runs.dropna(subset=[value]).groupby("run"):
+        (line,) = ax.plot(run["step"], run[value], style, color=color, lw=1.0, alpha=0.9)
+        color = line.get_color()
+    return color or "black"
+
+
+def seeds_text(runs: pd.DataFrame) -> str:
+    """The seeds of a row's runs, over all its tasks: 'seed 0', 'seeds 0, 1, 2'."""
+    seeds = sorted({int(s) for s in runs["seed"].dropna()})
+    return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
 
 
 def learning_curves(
@@ -55,73 +90,95 @@ def learning_curves(
     columns: Sequence[str],
     title: str,
     paper: pd.DataFrame | None = None,
+    experts: dict[str, float] | None = None,
 ) -> Figure:
-    """Normalized score vs env step per task column, one line per row (mean ± std over seeds);
-    the paper's final value, where it has one, as a dashed line of the same colour."""
-    figure, axes = _panels(1, len(columns))
-    for ax, column in zip(axes[0], columns, strict=True):
-        if runs[runs["column"] == column].empty:
-            _no_runs(ax)
+    """Normalized score against step per task column that has runs, one colour per row. BC's
+    rows get panels of their own, their x axis gradient batches. The expert data's own score
+    (the ceiling) is a black dotted line; the paper's final value, where given, a marker of the
+    row's colour at its budget, 1M env steps."""
+    batch = runs["row"].isin(set(runs[runs["method"].isin(BATCH_STEPS)]["row"]))
+    panels = [
+        (column, batches)
+        for batches in (False, True)
+        for column in columns
+        if not runs[(runs["column"] == column) & (batch == batches)].empty
+    ]
+    legend_rows = math.ceil((len(rows) + 2) / 3)
+    figure, axes = _panels(max(len(panels), 1), PER_ROW, 0.3 + 0.15 * legend_rows)
+    if not panels:
+        axes[0].text(0.5, 0.5, "no complete runs", ha="center", transform=axes[0].transAxes)
+    colors = {row: f"C{i % 10}" for i, row in enumerate(rows)}
+    drawn: dict[str, str] = {}
+    ceiling = marked = False
+    for ax, (column, batches) in zip(axes, panels, strict=False):
+        here = runs[(runs["column"] == column) & (batch == batches)]
         for row in rows:
-            these = runs[(runs["row"] == row) & (runs["column"] == column)]
+            these = here[here["row"] == row]
             if these.empty:
                 continue
-            color = _plot_band(ax, band(these, "normalized_score"), row)
+            draw_seeds(ax, these, "normalized_score", colors[row])
+            drawn[row] = f"{row} ({seeds_text(runs[runs['row'] == row])})"
             value = _paper_value(paper, row, column)
-            if value is not None:
-                ax.axhline(value, color=color, linestyle="--", linewidth=0.8)
-        ax.set(title=column, xlabel="env step", ylabel="normalized score")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    for ax in axes[0][1:]:
-        more = ax.get_legend_handles_labels()
-        handles += [h for h, lab in zip(*more, strict=True) if lab not in labels]
-        labels += [lab for lab in more[1] if lab not in labels]
+            if value is not None and not batches:
+                ax.errorbar(PAPER_STEPS, value[0], yerr=value[1], fmt="D", color=colors[row], ms=4)
+                marked = True
+        if experts and column in experts:
+            ax.axhline(experts[column], color="black", ls=":", lw=1)
+            ceiling = True
+        ax.set_title(column + (" (BC: batches)" if batches else ""))
+        ax.set(xlabel="gradient batch" if batches else "env step", ylabel="normalized score")
+    handles = [Line2D([], [], color=colors[r], label=drawn[r]) for r in rows if r in drawn]
+    if ceiling:
+        handles.append(Line2D([], [], color="black", ls=":", label="expert data (ceiling)"))
+    if marked:
+        handles.append(Line2D([], [], color="gray", marker="D", ls="", label="paper, at 1M steps"))
     if handles:
-        figure.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4))
-    dashed = " (dashed: the paper's final value)" if paper is not None else ""
-    figure.suptitle(textwrap.fill(title + dashed, width=35 + 55 * len(columns)))
+        figure.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3))
+    figure.suptitle(title, fontsize=9)
     return figure
 
 
-def _no_runs(ax: Axes) -> None:
-    ax.text(0.5, 0.5, "no complete runs", ha="center", va="center", transform=ax.transAxes)
-
-
-def _paper_value(paper: pd.DataFrame | None, row: str, column: str) -> float | None:
+def _paper_value(paper: pd.DataFrame | None, row: str, column: str) -> tuple[float, float] | None:
+    """The paper's (mean, std; 0 if not given) of a cell, or None."""
     if paper is None:
         return None
-    match = paper[(paper["row"] == row) & (paper["column"] == column)]["paper_mean"]
-    return float(match.iloc[0]) if len(match) and np.isfinite(match.iloc[0]) else None
+    match = paper[(paper["row"] == row) & (paper["column"] == column)]
+    if match.empty or not np.isfinite(match["paper_mean"].iloc[0]):
+        return None
+    std = match["paper_std"].iloc[0]
+    return float(match["paper_mean"].iloc[0]), float(std) if np.isfinite(std) else 0.0
 
 
-def correlation(stats_a: pd.DataFrame, stats_b: pd.DataFrame) -> float:
-    """Pearson r between two mean curves over their common steps (NaN if under 3 steps)."""
-    both = stats_a.merge(stats_b, on="step").dropna()
-    if len(both) < 3:
-        return float("nan")
-    return float(np.corrcoef(both["mean_x"], both["mean_y"])[0, 1])
+def per_seed_r(runs: pd.DataFrame, value: str) -> str:
+    """'r: s0 0.93, s1 0.88': each run's Pearson r of `value` with the true reward per step."""
+    parts = []
+    for seed, run in runs.groupby("seed"):
+        r = correlation(run, value)
+        parts.append(f"s{seed} {'n/a' if math.isnan(r) else f'{r:.2f}'}")
+    return "r: " + ", ".join(parts)
 
 
 def pseudo_reward_figure(
     variants: Sequence[tuple[str, pd.DataFrame, str]], columns: Sequence[str], title: str
 ) -> Figure:
-    """One row of panels per variant (label, its runs, the pseudo-reward column), one panel per
-    task: the pseudo-reward (left axis) and the true reward per step (right axis) over training,
-    each mean ± std over seeds, with their correlation r in the panel's title."""
-    figure, axes = _panels(len(variants), len(columns))
-    for (label, runs, value), axes_row in zip(variants, axes, strict=True):
-        for ax, column in zip(axes_row, columns, strict=True):
-            these = runs[runs["column"] == column]
-            pseudo, true = band(these, value), band(these, "true_reward_per_step")
-            _plot_band(ax, pseudo, value, "tab:blue")
-            twin = ax.twinx()
-            _plot_band(twin, true, "true reward per step", TRUE_COLOR, "--")
-            if column == columns[0]:
-                ax.legend(handles=[*ax.get_lines(), *twin.get_lines()], fontsize=7)
-            ax.set(xlabel="env step", ylabel=value)
-            twin.set_ylabel("true reward per step", color=TRUE_COLOR)
-            ax.set_title(f"{column}: {label}, r = {correlation(pseudo, true):.2f}", fontsize=9)
-    figure.suptitle(title)
+    """One panel per (variant, task): a variant is (label, its runs, the pseudo-reward
+    column). The pseudo-reward (left axis, blue) and the true reward per step (right axis, gray,
+    dashed) over training, with each seed's correlation r in the panel."""
+    panels = [(v, c) for c in columns for v in variants]
+    figure, axes = _panels(len(panels), len(variants))
+    for ax, ((label, runs, value), column) in zip(axes, panels, strict=True):
+        these = runs[runs["column"] == column]
+        ax.set_title(f"{column}: {label}")
+        if these.empty:
+            ax.text(0.5, 0.5, "no complete runs", ha="center", va="center", transform=ax.transAxes)
+            continue
+        draw_seeds(ax, these, value, "tab:blue")
+        twin = ax.twinx()
+        draw_seeds(twin, these, "true_reward_per_step", TRUE_COLOR, "--")
+        twin.set_ylabel("true reward / step", color=TRUE_COLOR)
+        ax.set(xlabel="env step", ylabel=value)
+        ax.text(0.02, 0.04, per_seed_r(these, value), transform=ax.transAxes, fontsize=7)
+    figure.suptitle(title, fontsize=9)
     return figure
 
 
@@ -141,16 +198,21 @@ def maze_grid(maze: Layout, per_cell: int) -> tuple[np.ndarray, np.ndarray, tupl
 
 
 def reward_heatmap(
-    reward: Callable[[np.ndarray], np.ndarray], maze: Layout, title: str, per_cell: int = 12
+    reward: Callable[[np.ndarray], np.ndarray],
+    maze: Layout,
+    title: str,
+    paths: Sequence[np.ndarray] = (),
+    per_cell: int = 12,
 ) -> Figure:
     """`reward(points (N, 2) of (x, y)) -> (N,)` over the free cells of `maze`, walls drawn in
-    black, the start (circle) and goal (star) cells marked."""
+    black, the start (circle) and goal (star) cells marked, and the expert's (x, y) `paths`
+    (one (T, 2) array per trajectory) over it."""
     points, walls, extent = maze_grid(maze, per_cell)
     values = np.asarray(reward(points), dtype=float).reshape(-1)
     if values.shape != (len(points),):
         raise ValueError(f"reward returned {values.shape}, expected ({len(points)},)")
     image = np.where(walls, np.nan, values).reshape(len(maze.grid) * per_cell, -1)
-    figure = Figure(figsize=(6.0, 5.2), layout="constrained")
+    figure = Figure(figsize=(5.0, 4.4), layout="constrained")
     ax = figure.subplots()
     shown = ax.imshow(image, extent=extent, origin="upper", cmap="viridis")
     rows, cols = len(maze.grid), len(maze.grid[0])
@@ -158,10 +220,14 @@ def reward_heatmap(
         for c, wall in enumerate(line):
             if wall == 1:
                 ax.add_patch(Rectangle((c - cols / 2, rows / 2 - r - 1), 1, 1, color="black"))
+    for i, path in enumerate(paths):
+        label = "expert path" if i == 0 else None
+        ax.plot(path[:, 0], path[:, 1], color="white", lw=1.0, alpha=0.9, label=label)
     start, goal = maze.cell_to_xy(maze.start), maze.cell_to_xy(maze.goal)
     ax.plot(*start, "o", color="white", markeredgecolor="black", label=f"start {maze.start}")
     ax.plot(*goal, "*", color="red", markersize=14, label=f"goal {maze.goal}")
-    ax.legend(loc="upper right", fontsize=8)
-    ax.set(title=title, xlabel="x (m)", ylabel="y (m)")
-    figure.colorbar(shown, ax=ax, label="pseudo-reward")
+    ax.legend(loc="upper right", fontsize=7)
+    ax.set(xlabel="x (m)", ylabel="y (m)")
+    ax.set_title(title, fontsize=9)
+    figure.colorbar(shown, ax=ax, label="pseudo-reward sigmoid(-f)")
     return figure

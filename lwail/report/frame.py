@@ -4,20 +4,37 @@
 (whatever the path layout) and returns one row per (run, evaluation step):
 
   run                 the folder, relative to `root`
-  suite, row          config.json's labels (the paper's table and row label); a run made by
-                      `lwail train` has no labels: suite NO_SUITE, row = its method
+  suite, row          config.json's labels (the suite and row that made it); a run made by
+                      `lwail train` has no labels: suite NO_SUITE, row = its method. Labels only
+                      name the run's own grid: which paper cells it fills is decided from its
+                      config (`lwail.report.cells`)
   method, task        config.json's method and config.task
   column              the table column the task fills (TASK_COLUMN: maze2d-* -> maze2d, ...)
   seed, scale         config.seed, config.scale (else labels.scale, else UNKNOWN_SCALE)
+  budget              config.total_steps: the env steps its scale gives (BC's own budget is in
+                      batches: `short_of_budget`)
   encoder, num_trajectories, subsample, expert_dataset
-                      config fields the figures select on (None where a method has none)
-  status              status.json's status; "missing" / "unreadable" when it cannot be read
+                      config fields (None where a method has none)
+  status              status.json's status; "interrupted" for one that says running while no
+                      process holds its folder (`lwail.lock`); "missing" / "unreadable" when it
+                      cannot be read
   reason              why the run is not counted; None for a counted run
+  commit, host, platform, device, gpu, torch, python, threads
+                      provenance: config.json's commit (with "-dirty" when tracked files had
+                      changed), its machine record, config.device
+  wall_s, reused_from status.json's wall time; the folder a runner copied the run from (a copy
+                      cost nothing)
+  expert_dataset_id, expert_score, encoder_path, encoder_steps, encoder_dataset, input_form
+                      what newer config.json record of the expert data (its own normalized
+                      score is the run's ceiling), the ICVF file and the critic's input form;
+                      None for older runs
+  config              the recorded config as JSON text (the cell matching reads it)
   step, METRICS...    curve.csv's columns (NaN where a curve lacks one, or for a run whose
                       curve cannot be read, which keeps one row with step NaN)
 
 Only complete runs with a readable config and curve are counted (`reason` is None); the others
-stay in the frame with their reason, so that the report can list them.
+stay in the frame with their reason, so that the report can list them. BC's `step` is a gradient
+batch, not an env step (it trains imitation's epochs over the expert pairs).
 """
 
 from __future__ import annotations
@@ -30,6 +47,7 @@ import numpy as np
 import pandas as pd
 
 from lwail.errors import UserError
+from lwail.lock import holder
 
 METRICS = (
     "return",
@@ -51,12 +69,30 @@ RUN_COLUMNS = (
     "column",
     "seed",
     "scale",
+    "budget",
     "encoder",
     "num_trajectories",
     "subsample",
     "expert_dataset",
     "status",
     "reason",
+    "commit",
+    "host",
+    "platform",
+    "device",
+    "gpu",
+    "torch",
+    "python",
+    "threads",
+    "wall_s",
+    "reused_from",
+    "expert_dataset_id",
+    "expert_score",
+    "encoder_path",
+    "encoder_steps",
+    "encoder_dataset",
+    "input_form",
+    "config",
 )
 COLUMNS = (*RUN_COLUMNS, "step", *METRICS)
 REQUIRED_CURVE = ("step", "normalized_score")
@@ -65,9 +101,13 @@ UNKNOWN_SCALE = "unknown"
 TASK_COLUMN = {"halfcheetah-mismatch": "halfcheetah"}
 """Tasks filling another task's column: Table 9's learner acts in HalfCheetah."""
 
-FINAL_EVALS = 1
-"""How many of a run's last evaluations its final score averages: 1, the last evaluation (the
-paper reports final performance; status.json's final_normalized_score is the same number)."""
+FINAL_EVALS = 3
+"""How many of a run's last evaluations its final score averages: the mean of the last 3, the
+one definition the report, results/quick/README.md and bench/quick_summary.py share (a single
+evaluation swings by tens of points at one seed)."""
+CORRELATED = ("pseudo_reward", "pseudo_reward_raw")
+"""Curve columns whose Pearson r with the true reward per step, over a run's evaluations,
+`final_scores` gives as `r_<column>` (Figures 8 and 9)."""
 
 
 class Unreadable(Exception):
@@ -90,7 +130,8 @@ def load_results(root: Path) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame(columns=list(COLUMNS))
     frame = pd.concat(frames, ignore_index=True)[list(COLUMNS)]
-    frame["seed"] = pd.to_numeric(frame["seed"], errors="coerce").astype("Int64")
+    for column in ("seed", "budget"):
+        frame[column] = pd.to_numeric(frame[column], errors="coerce").astype("Int64")
     return frame
 
 
@@ -117,8 +158,37 @@ def read_run(folder: Path, root: Path) -> pd.DataFrame:
     except Unreadable as exc:
         reasons.append(str(exc))
         curve = pd.DataFrame({name: [np.nan] for name in ("step", *METRICS)})
+    short = None if reasons else short_of_budget(folder, curve)
+    if short:
+        reasons.append(short)
     info["reason"] = "; ".join(reasons) or None
     return curve.assign(**info)
+
+
+BATCH_STEPS = ("bc",)
+"""Methods whose curve counts gradient batches: their budget (imitation's epochs over the expert
+pairs) is what status.json's `steps` records, not total_steps."""
+
+
+def short_of_budget(folder: Path, curve: pd.DataFrame) -> str | None:
+    """Why a complete run's curve does not count: it stops before its budget, config.total_steps
+    (or, for BATCH_STEPS methods, status.json's steps). A PPO learner trains whole rollouts, so
+    its last evaluation may fall up to one rollout short (GAIL trains floor(total_steps /
+    rollout_steps) rounds). None when it reaches it, or when the files give no budget."""
+    record = _read_json(folder / "config.json")
+    config = record["config"]
+    if record["method"] in BATCH_STEPS:
+        budget = _read_json(folder / "status.json").get("steps")
+    else:
+        budget = config.get("total_steps")
+    if not isinstance(budget, int):
+        return None
+    ppo = config.get("ppo") if isinstance(config.get("ppo"), dict) else {}
+    slack = max(int(ppo.get("rollout_steps") or 1) - 1, 0)
+    last = curve["step"].max()
+    if last >= budget - slack:
+        return None
+    return f"curve.csv stops at step {last:g} of its budget {budget}"
 
 
 def _read_json(path: Path) -> Any:
@@ -131,12 +201,15 @@ def _read_json(path: Path) -> Any:
 
 
 def describe(folder: Path) -> dict[str, Any]:
-    """The run's identity from its config.json (labels, method, task, seed, scale, ...)."""
+    """The run's identity and provenance from its config.json and status.json (labels, method,
+    task, seed, scale, budget, machine, commit, expert data, encoder, wall time)."""
     record = _read_json(folder / "config.json")
     config = record.get("config") if isinstance(record, dict) else None
     if not isinstance(config, dict) or not record.get("method") or not config.get("task"):
         raise Unreadable("config.json lacks its method, config or config.task")
     labels = record.get("labels") or {}
+    machine = record.get("machine") or {}
+    critic = config.get("critic") if isinstance(config.get("critic"), dict) else {}
     return {
         "suite": labels.get("suite") or NO_SUITE,
         "row": labels.get("row") or record["method"],
@@ -145,11 +218,44 @@ def describe(folder: Path) -> dict[str, Any]:
         "column": task_column(config["task"]),
         "seed": config.get("seed"),
         "scale": config.get("scale") or labels.get("scale") or UNKNOWN_SCALE,
+        "budget": config.get("total_steps"),
         "encoder": config.get("encoder"),
         "num_trajectories": config.get("num_trajectories"),
         "subsample": config.get("subsample"),
         "expert_dataset": config.get("expert_dataset"),
+        "commit": record.get("commit"),
+        "host": machine.get("host"),
+        "platform": machine.get("platform"),
+        "device": config.get("device"),
+        "gpu": machine.get("cuda"),
+        "torch": machine.get("torch"),
+        "python": machine.get("python"),
+        "threads": machine.get("threads"),
+        "wall_s": _wall_time(folder),
+        "reused_from": record.get("reused_from"),
+        **{key: config.get(key) for key in PROVENANCE},
+        "input_form": critic.get("input_form"),
+        "config": json.dumps(config, sort_keys=True),
     }
+
+
+PROVENANCE = (
+    "expert_dataset_id",
+    "expert_score",
+    "encoder_path",
+    "encoder_steps",
+    "encoder_dataset",
+)
+"""config.json fields that newer runs record (`lwail.methods.recorded_config`)."""
+
+
+def _wall_time(folder: Path) -> float | None:
+    try:
+        status = _read_json(folder / "status.json")
+    except Unreadable:
+        return None
+    wall = status.get("wall_time_s") if isinstance(status, dict) else None
+    return float(wall) if isinstance(wall, int | float) else None
 
 
 def read_status(folder: Path) -> tuple[str, str | None]:
@@ -165,6 +271,8 @@ def read_status(folder: Path) -> tuple[str, str | None]:
     if state == "failed":
         reason = str(status.get("reason") or "no reason given").strip().splitlines()
         return state, f"failed: {reason[0] if reason else 'no reason given'}"
+    if state == "running" and holder(folder) is None:
+        return "interrupted", "interrupted (no process holds it; the same command resumes it)"
     return str(state), f"status {state}"
 
 
@@ -202,12 +310,30 @@ def skipped(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def final_scores(frame: pd.DataFrame) -> pd.DataFrame:
-    """One row per counted run: its RUN_COLUMNS, `final_step` and `final`, the mean normalized
-    score of its last FINAL_EVALS evaluations (the one definition of a run's final score)."""
+    """One row per counted run: its RUN_COLUMNS, `evaluations`, `final_step`, `final` (the mean
+    normalized score of its last FINAL_EVALS evaluations: the one definition of a run's final
+    score) and `r_<column>` for each CORRELATED column (NaN below 3 evaluations that log it)."""
     runs = counted(frame).sort_values(["run", "step"])
-    last = runs.groupby("run", sort=True).tail(FINAL_EVALS).groupby("run", sort=True)
+    by_run = runs.groupby("run", sort=True)
+    last = by_run.tail(FINAL_EVALS).groupby("run", sort=True)
     scores = pd.DataFrame(
-        {"final_step": last["step"].max(), "final": last["normalized_score"].mean()}
+        {
+            "evaluations": by_run["step"].count(),
+            "final_step": last["step"].max(),
+            "final": last["normalized_score"].mean(),
+        }
     )
+    for column in CORRELATED:
+        r = {run: correlation(curve, column) for run, curve in by_run}
+        scores[f"r_{column}"] = pd.Series(r, dtype="float64")
     info = runs.drop_duplicates("run").set_index("run")[list(RUN_COLUMNS[1:])]
     return info.join(scores).reset_index()
+
+
+def correlation(curve: pd.DataFrame, column: str) -> float:
+    """Pearson r of `column` with the true reward per step over one run's evaluations; NaN
+    below 3 evaluations that log both, or when either is constant."""
+    both = curve[[column, "true_reward_per_step"]].dropna()
+    if len(both) < 3 or (both.std() == 0).any():
+        return float("nan")
+    return float(np.corrcoef(both[column], both["true_reward_per_step"])[0, 1])

@@ -1,29 +1,44 @@
-"""A run's saved critic as the maze2d heat map's reward(xy) (section 4.1 of the paper).
+"""A run's saved critic as the maze2d heat map's reward(xy) (section 4.1 of the paper), and the
+expert's path to draw over it.
 
-Contract (runs do not save it yet): the folder of an LWAIL run on a maze2d task may hold
-`critic.pt`, written as `torch.save(critic.state_dict())` of the run's final
-`lwail.critic.Critic` and read back with `weights_only=True`. The critic is rebuilt from
-config.json's `config`: `critic.hidden` and `critic.input_form`, and its encoder from
+The folder of an LWAIL run on a maze2d task holds `critic.pt`, written as
+`torch.save(critic.state_dict())` of the run's final `lwail.critic.Critic`
+(`lwail.rewards.WassersteinReward`) and read back with `weights_only=True`. The critic is
+rebuilt from config.json's `config`: `critic.hidden` and `critic.input_form`, and its encoder from
 `config.encoder_path` (the phi file the run used, `auto` resolved) if present, else
 `config.encoder` when that is `none` or a file path.
 
 Each grid point (x, y) is scored as a ball at rest there, s = s' = (x, y, 0, 0):
-reward = sigmoid(-f(phi(s), phi(s'))), through `lwail.critic.pseudo_reward`.
+reward = sigmoid(-f(phi(s), phi(s'))), through `lwail.critic.pseudo_reward`. The critic's input
+is 8 numbers and a picture shows 2: this slice lets the reward vary with position alone. It is
+close to what the critic sees wherever the expert's consecutive states are a small fraction of
+a cell apart (`ExpertPath.step`, printed in the report beside its speed, so that the reader can
+judge how far the at-rest velocity is from the expert's).
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 CRITIC_FILE = "critic.pt"
-MAZES = {"maze2d-umaze": "UMaze", "maze2d-medium": "Medium", "maze2d-large": "Large"}
 OBS_DIM = 4
 """maze2d's observation: x, y, vx, vy."""
+
+
+def maze_of(task: str) -> str | None:
+    """The PointMaze layout of a maze2d task ('maze2d-medium-dense' -> 'Medium'), else None."""
+    from lwail.tasks import TASKS
+
+    found = TASKS.get(task)
+    if found is None or found.family != "maze2d":
+        return None
+    return found.env_id.removeprefix("PointMaze_").rsplit("-v", 1)[0]  # PointMaze_Medium-v3
 
 
 def _encoder(config: dict[str, Any]) -> Any:
@@ -63,3 +78,40 @@ def critic_reward(run_dir: Path) -> Callable[[np.ndarray], np.ndarray]:
             return pseudo_reward(critic, phi, phi).numpy()
 
     return reward
+
+
+@dataclass(frozen=True)
+class ExpertPath:
+    """The (x, y) states of the expert trajectories a run imitated."""
+
+    paths: list[np.ndarray]
+    """One (T, 2) array per trajectory."""
+    source: str
+    step: float
+    """Mean distance between consecutive states, metres (a maze cell is 1 m)."""
+    speed: float
+    """Mean |(vx, vy)| of the states."""
+
+
+def expert_path(config: dict[str, Any]) -> ExpertPath | str:
+    """The run's expert trajectories (its `expert_dataset_id`, else `expert_dataset`, chosen as
+    the run chose them), or why they cannot be drawn. Only a dataset already on this machine is
+    read: the report downloads nothing."""
+    from lwail.data.demos import select_trajectories
+    from lwail.data.store import load_episodes, local_dataset_ids
+    from lwail.tasks import get_task
+
+    dataset = config.get("expert_dataset_id") or config.get("expert_dataset")
+    if not dataset:
+        return "the run's config.json does not name its expert dataset"
+    if dataset not in local_dataset_ids():
+        return f"its expert dataset {dataset} is not on this machine"
+    episodes = load_episodes(dataset, get_task(config["task"]))
+    chosen = select_trajectories(
+        episodes, config.get("num_trajectories", 1), config.get("trajectory_pool")
+    )
+    states = [ep.observations for ep in chosen]
+    steps = np.concatenate([np.linalg.norm(np.diff(s[:, :2], axis=0), axis=1) for s in states])
+    speed = np.concatenate([np.linalg.norm(s[:, 2:4], axis=1) for s in states])
+    source = f"{len(chosen)} trajectory(ies) of {dataset}"
+    return ExpertPath([s[:, :2] for s in states], source, float(steps.mean()), float(speed.mean()))

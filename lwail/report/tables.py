@@ -1,8 +1,10 @@
-"""The report's tables: ours beside the paper's, cell by cell, and the IQM aggregate per row.
+"""The report's tables: ours beside the paper's, cell by cell, and the IQM over a row's tasks.
 
-A cell is one (row, column) of a suite at one scale: our final scores' mean, sample std
-(ddof=1) and count over seeds, the paper's mean and std, and diff = ours - paper. The average
-column is the mean of a row's task-column means, only when every task cell has a run.
+A table is shown once per budget its runs ran at (a scale and its env steps). A cell is one
+(row, column) there: our runs' final scores (one per seed) and the paper's mean and std, both
+labelled with their budget. The difference ours - paper is shown only where the budgets agree
+(the paper's 1M env steps); elsewhere the caption says why it is left out. The small-sample
+rules are `lwail.report.stats`'s: below MIN_SEEDS seeds a cell lists each seed's value.
 """
 
 from __future__ import annotations
@@ -10,25 +12,70 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.stats import trim_mean
 
-from lwail.report.frame import NO_SUITE
 from lwail.report.paper import AVERAGE, PaperTable
+from lwail.report.stats import CONFIDENCE, MIN_SEEDS, aggregate
 
 TASK_ORDER = ("hopper", "halfcheetah", "walker2d", "ant", "maze2d")
-CELL_COLUMNS = ("row", "column", "n", "mean", "std", "paper_mean", "paper_std", "diff")
+SCALE_ORDER = ("paper", "quick", "demo", "smoke")
+PAPER_STEPS = 1_000_000
+"""The paper's budget: every value in its tables is after 1M env steps."""
 DASH = "—"
-BOOTSTRAP_REPS = 2000
-CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What a table's runs were given: a scale and its env steps (None if not recorded)."""
+
+    scale: str
+    steps: int | None
+
+    @property
+    def comparable(self) -> bool:
+        """Whether our numbers may be set against the paper's as a difference."""
+        return self.scale == "paper" and self.steps == PAPER_STEPS
+
+    @property
+    def short(self) -> str:
+        return steps_text(self.steps)
+
+    def __str__(self) -> str:
+        return f"{self.scale} scale, {steps_text(self.steps)} env steps"
+
+
+def steps_text(steps: int | None) -> str:
+    """1000000 -> '1M', 200000 -> '200k', 1500 -> '1.5k'."""
+    if steps is None:
+        return "? steps"
+    if steps >= 1_000_000:
+        return f"{steps / 1_000_000:g}M"
+    return f"{steps / 1000:g}k" if steps >= 1000 else str(steps)
+
+
+def budgets(frame: pd.DataFrame) -> list[Budget]:
+    """The budgets in `frame` (columns scale, budget), the paper's scale first, then smaller."""
+
+    def order(budget: Budget) -> tuple[int, int]:
+        rank = SCALE_ORDER.index(budget.scale) if budget.scale in SCALE_ORDER else len(SCALE_ORDER)
+        return rank, -(budget.steps or 0)
+
+    pairs = frame[["scale", "budget"]].drop_duplicates().itertuples(index=False)
+    found = {Budget(s, None if pd.isna(b) else int(b)) for s, b in pairs}
+    return sorted(found, key=order)
+
+
+def at_budget(frame: pd.DataFrame, budget: Budget) -> pd.DataFrame:
+    steps = frame["budget"].isna() if budget.steps is None else frame["budget"] == budget.steps
+    return frame[(frame["scale"] == budget.scale) & steps]
 
 
 @dataclass(frozen=True)
 class TableSpec:
-    """What one report table shows: a suite's rows and task columns, and the paper's values."""
+    """What one report table shows: rows, task columns and the paper's values (if a paper
+    table)."""
 
     suite: str
     title: str
@@ -39,6 +86,19 @@ class TableSpec:
     """The paper's long-form values (row, column, paper_mean, paper_std), or None."""
 
 
+def paper_spec(table: PaperTable) -> TableSpec:
+    return TableSpec(
+        table.name, table.title, table.rows, table.columns, table.has_average, table.values
+    )
+
+
+def runs_spec(suite: str, title: str, runs: pd.DataFrame) -> TableSpec:
+    """A grid that is not the paper's: the rows and task columns its runs fill, no average."""
+    present = [c for c in TASK_ORDER if c in set(runs["column"])]
+    columns = (*present, *sorted(set(runs["column"]) - set(present)))
+    return TableSpec(suite, title, tuple(sorted(set(runs["row"]))), columns, False, None)
+
+
 @dataclass(frozen=True)
 class Grid:
     """A table ready to render: a header and rows of cells, each cell a list of text lines."""
@@ -47,74 +107,58 @@ class Grid:
     rows: list[list[list[str]]]
 
 
-def _ordered(values: Sequence[str], first: Sequence[str]) -> tuple[str, ...]:
-    """`first` (those present or given), then the other `values` sorted."""
-    return tuple(first) + tuple(sorted(set(values) - set(first)))
+@dataclass(frozen=True)
+class Cell:
+    """One (row, column) at one budget: our runs' final scores by seed, the paper's value."""
+
+    row: str
+    column: str
+    seeds: tuple[int, ...]
+    values: tuple[float, ...]
+    mean: float
+    std: float
+    """Sample std (ddof=1) over seeds; NaN below 2."""
+    paper_mean: float = math.nan
+    paper_std: float = math.nan
+    fewest: int | None = None
+    """The average column only: the fewest seeds of the row's task cells."""
+
+    @property
+    def n(self) -> int:
+        return len(self.values) if self.fewest is None else self.fewest
 
 
-def table_specs(scores: pd.DataFrame, paper: dict[str, PaperTable]) -> list[TableSpec]:
-    """One spec per suite: each paper table (shown even before any run), then every other suite
-    the runs name, then the runs without a suite (rows = methods)."""
-    others = sorted(set(scores["suite"].dropna()) - set(paper) - {NO_SUITE})
-    suites = [*paper, *others, *([NO_SUITE] if (scores["suite"] == NO_SUITE).any() else [])]
-    return [spec_for(suite, scores, paper.get(suite)) for suite in suites]
+def _paper(paper: pd.DataFrame | None, row: str, column: str) -> tuple[float, float]:
+    if paper is None:
+        return math.nan, math.nan
+    match = paper[(paper["row"] == row) & (paper["column"] == column)]
+    if match.empty:
+        return math.nan, math.nan
+    return float(match["paper_mean"].iloc[0]), float(match["paper_std"].iloc[0])
 
 
-def spec_for(suite: str, scores: pd.DataFrame, table: PaperTable | None) -> TableSpec:
-    """The paper's rows and columns first, then any the runs add (a label the paper lacks)."""
-    runs = scores[scores["suite"] == suite]
-    if table is not None:
-        rows = _ordered(runs["row"], table.rows)
-        columns = _ordered(runs["column"], table.columns)
-        return TableSpec(suite, table.title, rows, columns, table.has_average, table.values)
-    if suite == NO_SUITE:
-        title = "Runs without a suite label (rows are methods)"
-    else:
-        title = f"{suite_title(suite)}: final scores (not a paper table)"
-    return narrowed(TableSpec(suite, title, (), (), False, None), runs)
-
-
-def suite_title(suite: str) -> str:
-    """The caption of a suite file under suites/ (`make demo`'s), else "Suite NAME"."""
-    from lwail.suites import load_suite, suite_names
-
-    return load_suite(suite).title if suite in suite_names() else f"Suite {suite}"
-
-
-def narrowed(spec: TableSpec, scores: pd.DataFrame) -> TableSpec:
-    """A suite the paper lacks shows the rows and task columns its runs in `scores` fill (and
-    no average); a paper table keeps all of its own."""
-    if spec.paper is not None:
-        return spec
-    present = [c for c in TASK_ORDER if c in set(scores["column"])]
-    rows, columns = _ordered(scores["row"], ()), _ordered(scores["column"], present)
-    return TableSpec(spec.suite, spec.title, rows, columns, False, None)
-
-
-def cells(scores: pd.DataFrame, spec: TableSpec) -> pd.DataFrame:
-    """Every cell of `spec` from the final scores of one suite at one scale (CELL_COLUMNS)."""
-    stats = scores.groupby(["row", "column"])["final"].agg(n="count", mean="mean", std="std")
-    grid = pd.MultiIndex.from_product([spec.rows, spec.columns], names=["row", "column"])
-    table = stats.reindex(grid).reset_index()
-    table["n"] = table["n"].fillna(0).astype(int)
-    if spec.has_average:
-        table = pd.concat([table, averages(table)], ignore_index=True)
-    paper = spec.paper if spec.paper is not None else pd.DataFrame(columns=list(CELL_COLUMNS[:2]))
-    table = table.merge(paper, on=["row", "column"], how="left")
-    table = table.reindex(columns=list(CELL_COLUMNS))
-    table["diff"] = table["mean"] - table["paper_mean"]
-    return table.astype({c: "float64" for c in CELL_COLUMNS[3:]})
-
-
-def averages(table: pd.DataFrame) -> pd.DataFrame:
-    """Per row: the mean over task columns of the cell means, NaN unless every cell has a run;
-    n is the fewest seeds of any of its cells."""
-    by_row = table.groupby("row", sort=False)
-    fewest = by_row["n"].min()
-    mean = by_row["mean"].mean().where(fewest > 0)
-    return pd.DataFrame(
-        {"row": mean.index, "column": AVERAGE, "n": fewest.to_numpy(), "mean": mean.to_numpy()}
-    )
+def table_cells(runs: pd.DataFrame, spec: TableSpec) -> list[Cell]:
+    """Every cell of `spec` from the final scores of runs at one budget (columns row, column,
+    seed, final), and the average column where the paper has one: the mean of the row's task
+    means, only when every task cell has a run (the paper's Average)."""
+    cells = []
+    for row in spec.rows:
+        task_cells = []
+        for column in spec.columns:
+            these = runs[(runs["row"] == row) & (runs["column"] == column)].sort_values("seed")
+            values = tuple(float(v) for v in these["final"])
+            mean = float(np.mean(values)) if values else math.nan
+            std = float(np.std(values, ddof=1)) if len(values) > 1 else math.nan
+            seeds = tuple(int(s) for s in these["seed"])
+            paper = _paper(spec.paper, row, column)
+            task_cells.append(Cell(row, column, seeds, values, mean, std, *paper))
+        cells += task_cells
+        if spec.has_average:
+            fewest = min(c.n for c in task_cells)
+            mean = float(np.mean([c.mean for c in task_cells])) if fewest else math.nan
+            paper = _paper(spec.paper, row, AVERAGE)
+            cells.append(Cell(row, AVERAGE, (), (), mean, math.nan, *paper, fewest=fewest))
+    return cells
 
 
 def _number(value: float, std: float = math.nan) -> str:
@@ -123,65 +167,85 @@ def _number(value: float, std: float = math.nan) -> str:
     return f"{value:.2f}" if math.isnan(std) else f"{value:.2f} ± {std:.2f}"
 
 
-def cell_lines(cell: dict[str, Any], scale: str | None, paper: bool = True) -> list[str]:
-    """Ours (mean ± std), seeds and scale; with `paper`, the paper's value and the difference."""
-    seeds = "" if cell["column"] == AVERAGE or not cell["n"] else f"n={cell['n']}, {scale}"
-    lines = [_number(cell["mean"], cell["std"]), seeds]
-    if paper:
-        diff = DASH if math.isnan(cell["diff"]) else f"{cell['diff']:+.2f}"
-        lines += [f"paper {_number(cell['paper_mean'], cell['paper_std'])}", f"Δ {diff}"]
+def ours_lines(cell: Cell, budget: Budget) -> list[str]:
+    """Our value: one seed's value, two seeds' mean and both values, or from MIN_SEEDS seeds
+    mean ± std; with the budget."""
+    if math.isnan(cell.mean):
+        return [DASH]
+    if cell.fewest is not None:
+        return [f"{cell.mean:.2f}", f"over tasks · {budget.short}"]
+    if cell.n == 1:
+        return [f"{cell.mean:.2f}", f"seed {cell.seeds[0]} · {budget.short}"]
+    if cell.n < MIN_SEEDS:
+        each = ", ".join(f"s{s} {v:.2f}" for s, v in zip(cell.seeds, cell.values, strict=True))
+        return [f"{cell.mean:.2f} (mean)", f"{each} · {budget.short}"]
+    return [_number(cell.mean, cell.std), f"{cell.n} seeds · {budget.short}"]
+
+
+def cell_lines(cell: Cell, budget: Budget, paper: bool) -> list[str]:
+    """Ours, then (with `paper`) the paper's value at its budget and, only when the budgets
+    agree, the difference."""
+    lines = ours_lines(cell, budget)
+    if not paper:
+        return lines
+    theirs = _number(cell.paper_mean, cell.paper_std)
+    lines.append(f"paper {theirs} · {steps_text(PAPER_STEPS)}")
+    if budget.comparable and not math.isnan(cell.mean) and not math.isnan(cell.paper_mean):
+        lines.append(f"Δ {cell.mean - cell.paper_mean:+.2f}")
     return lines
 
 
-def cells_grid(table: pd.DataFrame, spec: TableSpec, scale: str | None) -> Grid:
+def cells_grid(cells: Sequence[Cell], spec: TableSpec, budget: Budget) -> Grid:
     """The paper's layout: one line of cells per row, one column per task (and the average)."""
     columns = [*spec.columns, *([AVERAGE] if spec.has_average else [])]
-    lookup = {(cell["row"], cell["column"]): cell for cell in table.to_dict("records")}
+    lookup = {(c.row, c.column): c for c in cells}
     paper = spec.paper is not None
     rows = [
-        [[row], *(cell_lines(lookup[row, c], scale, paper) for c in columns)] for row in spec.rows
+        [[row], *(cell_lines(lookup[row, c], budget, paper) for c in columns)] for row in spec.rows
     ]
     return Grid(["row", *columns], rows)
 
 
-def iqm_interval(
-    groups: Sequence[np.ndarray], reps: int = BOOTSTRAP_REPS, seed: int = 0
-) -> tuple[float, float, float]:
-    """(IQM, low, high): the interquartile mean of all scores pooled and its CONFIDENCE
-    percentile interval under rliable's stratified bootstrap (each task's runs resampled with
-    replacement within the task). `groups` holds one array of run scores per task."""
-    rng = np.random.default_rng(seed)
-    point = float(trim_mean(np.concatenate(groups), 0.25))
-    samples = np.concatenate([g[rng.integers(0, len(g), (reps, len(g)))] for g in groups], axis=1)
-    boot = trim_mean(samples, 0.25, axis=1)
-    tail = 50.0 * (1.0 - CONFIDENCE)
-    low, high = np.percentile(boot, [tail, 100.0 - tail])
-    return point, float(low), float(high)
+def cells_frame(cells: Sequence[Cell], suite: str, budget: Budget) -> pd.DataFrame:
+    """The cells as data (cells.csv): one line per cell with our mean, std, seeds and the
+    paper's value."""
+    return pd.DataFrame(
+        [
+            {
+                "table": suite,
+                "row": c.row,
+                "column": c.column,
+                "scale": budget.scale,
+                "budget": budget.steps,
+                "n": c.n,
+                "mean": c.mean,
+                "std": c.std,
+                "seeds": " ".join(map(str, c.seeds)),
+                "paper_mean": c.paper_mean,
+                "paper_std": c.paper_std,
+                "comparable": budget.comparable,
+            }
+            for c in cells
+        ]
+    )
 
 
-def iqm_table(scores: pd.DataFrame) -> pd.DataFrame:
-    """Per (suite, scale, row): tasks and runs covered, IQM and its interval."""
-    rows = []
-    for (suite, scale, row), runs in scores.groupby(["suite", "scale", "row"], sort=False):
-        groups = [g.to_numpy(dtype=float) for _, g in runs.groupby("column")["final"]]
-        iqm, low, high = iqm_interval(groups)
-        rows.append((suite, scale, row, len(groups), len(runs), iqm, low, high))
-    columns = ["suite", "scale", "row", "tasks", "runs", "iqm", "low", "high"]
-    return pd.DataFrame(rows, columns=columns)
-
-
-def iqm_grid(iqm: pd.DataFrame, rows: Sequence[str]) -> Grid:
-    """One line per row of the table, in its order: IQM [low, high], tasks and runs."""
-    indexed = iqm.set_index("row")
+def iqm_grid(runs: pd.DataFrame, spec: TableSpec) -> Grid:
+    """Per row, its runs' final scores pooled over the table's tasks: the IQM (a mean when
+    the trim removes nothing) and its interval, n/a unless every task has MIN_SEEDS seeds."""
     lines = []
-    for row in rows:
-        if row not in indexed.index:
-            lines.append([[row], [DASH], [DASH], [DASH]])
+    for row in spec.rows:
+        mine = runs[(runs["row"] == row) & runs["column"].isin(spec.columns)]
+        groups = [g.to_numpy(dtype=float) for _, g in mine.groupby("column")["final"]]
+        if not groups:
+            lines.append([[row], [DASH], [DASH], ["0"], ["0"]])
             continue
-        r = indexed.loc[row]
-        interval = f"{r['iqm']:.2f} [{r['low']:.2f}, {r['high']:.2f}]"
-        lines.append([[row], [interval], [str(r["tasks"])], [str(r["runs"])]])
-    return Grid(["row", f"IQM [{CONFIDENCE:.0%} CI]", "tasks", "runs"], lines)
+        agg = aggregate(groups)
+        value = f"{agg.value:.2f}" + (" (mean)" if agg.name == "mean" else "")
+        interval = f"[{agg.low:.2f}, {agg.high:.2f}]" if agg.has_interval else "n/a"
+        lines.append([[row], [value], [interval], [str(agg.tasks)], [str(agg.runs)]])
+    header = ["row", "IQM over tasks", f"{CONFIDENCE:.0%} CI", "tasks", "runs"]
+    return Grid(header, lines)
 
 
 def frame_grid(frame: pd.DataFrame) -> Grid:
@@ -194,3 +258,24 @@ def _plain(value: object) -> str:
     if isinstance(value, float):
         return DASH if math.isnan(value) else f"{value:.2f}"
     return DASH if value is None or value is pd.NA else str(value)
+
+
+@dataclass(frozen=True)
+class TableView:
+    """One paper table at one budget: the runs filling its cells and the cells."""
+
+    spec: TableSpec
+    budget: Budget
+    runs: pd.DataFrame
+    cells: list[Cell]
+
+
+def table_views(filled: pd.DataFrame, tables: list[PaperTable]) -> list[TableView]:
+    views = []
+    for table in tables:
+        spec = paper_spec(table)
+        mine = filled[filled["suite"] == table.name]
+        for budget in budgets(mine):
+            runs = at_budget(mine, budget)
+            views.append(TableView(spec, budget, runs, table_cells(runs, spec)))
+    return views

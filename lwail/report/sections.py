@@ -1,0 +1,415 @@
+"""The report's sections, each built from the frame's runs, the paper's cells and the verdicts:
+the title page (summary and verdicts), a section per paper table, Figures 8-9, the maze2d heat
+map, the runs' own grids, provenance and cost, the data files, the runs not counted.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import pandas as pd
+
+from lwail.paths import PROJECT_ROOT
+from lwail.report import provenance
+from lwail.report.cells import FIGURES, paper_grids
+from lwail.report.data import DATA_FILES
+from lwail.report.document import Block, Plot, Section, Table, Text
+from lwail.report.figures import learning_curves, pseudo_reward_figure, reward_heatmap
+from lwail.report.frame import FINAL_EVALS, NO_SUITE, counted, skipped
+from lwail.report.heatmap import CRITIC_FILE, ExpertPath, critic_reward, expert_path, maze_of
+from lwail.report.paper import PaperTable
+from lwail.report.stats import CONFIDENCE, MIN_SEEDS
+from lwail.report.tables import (
+    PAPER_STEPS,
+    TASK_ORDER,
+    Budget,
+    Grid,
+    TableView,
+    at_budget,
+    budgets,
+    cells_grid,
+    frame_grid,
+    iqm_grid,
+    paper_spec,
+    runs_spec,
+    steps_text,
+    table_cells,
+)
+from lwail.report.verdicts import CLAIMS, CRITERION, Claim, Verdict, budget_text
+
+if TYPE_CHECKING:
+    from lwail.maze2d import Layout
+
+FINAL = (
+    f"A run's final score is the mean D4RL-normalized score of its last {FINAL_EVALS} "
+    "evaluations (each the mean over that evaluation's deterministic episodes)."
+)
+HOW_TO_READ = f"""\
+{FINAL} The same definition is used by results/quick/README.md and bench/quick_summary.py.
+
+Which runs fill a paper cell is decided from each run's recorded config, not from the suite \
+that made it: a run fills every cell whose method, task and options it matches (the \
+`lwail.report.cells` docstring has the rule). The default LWAIL run on Hopper thus fills row 1 \
+of Tables 4-8 and the LWAIL rows of Figures 8 and 9.
+
+A cell, ours beside the paper's:
+- ours: with one seed its value and which seed; with two, their mean and each seed's value; \
+from {MIN_SEEDS} seeds on, mean ± sample std (ddof=1) and the number of seeds. Then the \
+budget the runs had (200k = 200,000 env steps).
+- the paper's mean ± std, after 1M env steps (appendix Tables 4-10, report/paper/).
+- Δ = ours - paper, only where our runs had the paper's budget (1M env steps at the paper \
+scale). At a smaller budget no difference is shown: learning had not finished.
+- {chr(8212)}: no complete run (never a zero). average: the mean of the row's task means, \
+only when every task has a run, as the paper's Average.
+
+IQM over tasks: the interquartile mean of a row's runs' final scores pooled over its tasks \
+(rliable's aggregate; computed with numpy and scipy, since rliable.library does not import \
+beside pandas 3). With at most 3 runs the trim removes nothing and it is called a mean. Its \
+{CONFIDENCE:.0%} interval (stratified bootstrap over the runs of each task) is given only \
+when every task has at least {MIN_SEEDS} seeds, else n/a.
+
+BC's "step" is a gradient batch (it trains imitation's epochs over the expert pairs), so its \
+curves have axes of their own. Only runs whose status.json says complete count; the others \
+are listed at the end with the reason."""
+
+
+def slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower()
+
+
+def evaluations(runs: pd.DataFrame, filled: pd.DataFrame) -> pd.DataFrame:
+    """The evaluation rows of every run in a paper cell, once per cell's table and row."""
+    cells = filled[["run", "suite", "row"]]
+    return runs.drop(columns=["suite", "row"]).merge(cells, on="run")
+
+
+def expert_scores(scores: pd.DataFrame) -> dict[str, float]:
+    """Per task column: the normalized score of the expert data its runs imitate (the median
+    over runs that record it)."""
+    recorded = scores.dropna(subset=["expert_score"])
+    return recorded.groupby("column")["expert_score"].median().astype(float).to_dict()
+
+
+def front_page(
+    frame: pd.DataFrame, scores: pd.DataFrame, found: list[Verdict], results: Path
+) -> list[Block]:
+    folders = frame["run"].nunique()
+    if results.resolve().is_relative_to(PROJECT_ROOT):  # no local path in a committed report
+        results = results.resolve().relative_to(PROJECT_ROOT)
+    counts = {b: len(at_budget(scores, b)) for b in budgets(scores)}
+    at = [f"{b} ({n} run{'s' if n > 1 else ''})" for b, n in counts.items()]
+    summary = (
+        f"Made by `lwail report` from `{results}`: {folders} run folders, {len(scores)} "
+        f"counted, {folders - len(scores)} not counted (listed at the end). Our runs ran at: "
+        f"{'; '.join(at) or 'none yet'}. The paper's numbers are after {steps_text(PAPER_STEPS)} "
+        "env steps and 5 seeds; where ours ran for fewer steps, a cell sets the two side by "
+        f"side without a difference. {FINAL}"
+    )
+    rows = [
+        [
+            [f"{v.claim.title}: {v.claim.text}"],
+            [f"**{v.verdict}**"],
+            [budget_text(v.budget)],
+            [f"{o.comparison}: {o.brief}" for o in v.outcomes] or ["no run fills its cells"],
+        ]
+        for v in found
+    ]
+    grid = Grid(["the paper's claim", "ours", "at", "comparisons"], rows)
+    return [
+        Text(summary),
+        Table("Verdicts: the paper's claims, and what our runs say", grid),
+        Text(f"Criterion. {CRITERION}"),
+    ]
+
+
+def _without_runs(columns: tuple[str, ...], runs: pd.DataFrame) -> str:
+    missing = [c for c in columns if c not in set(runs["column"])]
+    return f" No run yet on {', '.join(missing)}." if missing else ""
+
+
+def verdict_grid(found: list[Verdict]) -> Grid:
+    rows = [
+        [[o.comparison], [o.brief], [budget_text(v.budget)], [o.detail]]
+        for v in found
+        for o in v.outcomes
+    ]
+    return Grid(["comparison", "verdict", "at", "on what"], rows)
+
+
+def claim_text(claim: Claim, found: list[Verdict]) -> Text:
+    ours = "; ".join(f"{v.verdict} ({budget_text(v.budget)})" for v in found) or "untested"
+    return Text(f"**The paper's claim:** {claim.text}. **Ours:** {ours}.")
+
+
+def table_section(
+    table: PaperTable,
+    views: list[TableView],
+    found: list[Verdict],
+    curves: pd.DataFrame,
+    experts: dict[str, float],
+) -> Section:
+    """A paper table at each budget its runs had (the paper's values alone before any run):
+    the cells, the IQM per row, the comparisons of its claim and the learning curves."""
+    claim = next(c for c in CLAIMS if c.suite == table.name)
+    section = Section(table.title, [claim_text(claim, found)])
+    spec = paper_spec(table)
+    if not views:
+        nothing = pd.DataFrame(columns=["row", "column", "seed", "final"])
+        grid = cells_grid(table_cells(nothing, spec), spec, Budget("paper", PAPER_STEPS))
+        caption = f"{table.title}: the paper's values; no run of ours fills these cells yet"
+        section.blocks.append(Table(caption, grid))
+    for view in views:
+        budget = view.budget
+        caption = f"{table.title}: ours at {budget} beside the paper's at 1M env steps"
+        if not budget.comparable:
+            caption += " (no difference shown: the budgets differ)"
+        section.blocks.append(Table(caption, cells_grid(view.cells, spec, budget)))
+        iqm = f"{table.title}: IQM over tasks, {budget}"
+        section.blocks.append(Table(iqm, iqm_grid(view.runs, spec)))
+    if found and any(v.outcomes for v in found):
+        title = f"{claim.title}: the claim's comparisons"
+        section.blocks.append(Table(title, verdict_grid(found)))
+    for view in views:
+        mine = at_budget(curves[curves["suite"] == table.name], view.budget)
+        title = f"{table.title.split(':')[0]}, {view.budget}"
+        figure = learning_curves(mine, spec.rows, spec.columns, title, spec.paper, experts)
+        caption = (
+            f"{table.title}: normalized score over training, {view.budget}: each seed drawn "
+            f"where a task has fewer than {MIN_SEEDS}, else mean ± std. Diamonds: the paper's "
+            "value at its 1M steps; dotted: the expert data's own score."
+            + _without_runs(spec.columns, mine)
+        )
+        name = slug(f"{table.name}-{view.budget.scale}-{view.budget.short}-curves")
+        section.blocks.append(Plot(name, caption, figure))
+    return section
+
+
+PSEUDO_FIGURES = {
+    "figure8": (
+        "LWAIL's pseudo-reward with the sigmoid, sigmoid(-f), and without, -f (blue), against "
+        "the true reward per step (gray, dashed), at each evaluation",
+        (
+            ("with sigmoid", "LWAIL", "pseudo_reward"),
+            ("without sigmoid", "LWAIL", "pseudo_reward_raw"),
+        ),
+    ),
+    "figure9": (
+        "the pseudo-reward sigmoid(-f) of LWAIL with the ICVF embedding and without it (No "
+        "Embedding: raw states), against the true reward per step",
+        (("ICVF", "LWAIL", "pseudo_reward"), ("no ICVF", "No Embedding", "pseudo_reward")),
+    ),
+}
+"""Each figure's caption and its variants: (label, the figure's row, the curve column)."""
+
+
+def pseudo_reward_section(
+    curves: pd.DataFrame, filled: pd.DataFrame, found: list[Verdict], shown: list[str]
+) -> Section:
+    """Figures 8 (with and without the sigmoid) and 9 (with and without ICVF) at each budget,
+    per task, with each seed's correlation with the true reward and the figure's verdict."""
+    section = Section("Figures 8 and 9: the pseudo-reward against the true reward")
+    names = [name for name in FIGURES if name in shown]
+    claims = {c.suite: c for c in CLAIMS}
+    for name in names:
+        section.blocks.append(claim_text(claims[name], [v for v in found if v.claim.suite == name]))
+    figures = curves[curves["suite"].isin(names)]
+    for budget in budgets(figures):
+        for name in names:
+            runs = at_budget(figures[figures["suite"] == name], budget)
+            if runs.empty:
+                continue
+            what, variants = PSEUDO_FIGURES[name]
+            drawn = [(label, runs[runs["row"] == row], col) for label, row, col in variants]
+            verdict = next(v.verdict for v in found if v.claim.suite == name and v.budget == budget)
+            title = f"{claims[name].title}, {budget}"
+            caption = (
+                f"{title}: {what}; r: each seed's Pearson correlation of the two over training. "
+                f"An empty panel: no run of that variant yet. Verdict: {verdict}."
+            )
+            figure = pseudo_reward_figure(drawn, _tasks(runs), title)
+            plot = slug(f"{name}-{budget.scale}-{budget.short}")
+            section.blocks.append(Plot(plot, caption, figure))
+    if figures.empty:
+        section.blocks.append(Text("Not drawn yet: no complete run fills their cells."))
+    else:
+        mine = filled[filled["suite"].isin(names)]
+        section.blocks.append(Table("Each run's correlation with the true reward", r_grid(mine)))
+    if any(v.outcomes for v in found):
+        section.blocks.append(Table("The figures' comparisons", verdict_grid(found)))
+    return section
+
+
+def _tasks(runs: pd.DataFrame) -> list[str]:
+    return [t for t in TASK_ORDER if t in set(runs["column"])]
+
+
+def r_grid(filled: pd.DataFrame) -> Grid:
+    """Per run in Figures 8-9: Pearson r of its pseudo-reward, with and without the sigmoid,
+    with the true reward per step over its evaluations (`frame.final_scores`)."""
+    rows = []
+    for run in filled.sort_values(["suite", "row", "run"]).itertuples():
+        r = [run.r_pseudo_reward, run.r_pseudo_reward_raw]
+        shown = ["n/a" if pd.isna(x) else f"{x:.2f}" for x in r]
+        rows.append([[run.suite], [run.row], [run.run], [str(run.seed)], *([x] for x in shown)])
+    return Grid(["figure", "row", "run", "seed", "r, sigmoid(-f)", "r, -f"], rows)
+
+
+def heatmap_section(scores: pd.DataFrame, results: Path) -> Section:
+    """Section 4.1's heat map for each counted maze2d LWAIL run that saved its critic, with the
+    expert's path over it."""
+    section = Section("Maze2d reward heat map (section 4.1)")
+    is_maze = scores["task"].map(lambda task: maze_of(task) is not None).astype(bool)
+    mazes = scores[is_maze & scores["method"].str.startswith("lwail")]
+    saved = [r for r in mazes.itertuples() if (results / r.run / CRITIC_FILE).is_file()]
+    if not saved:
+        lacking = ", ".join(f"`{r}`" for r in mazes["run"]) or "there is none"
+        section.blocks.append(
+            Text(
+                f"Not drawn: no counted maze2d LWAIL run in these results holds "
+                f"`{CRITIC_FILE}` (LWAIL runs save their final critic there). Maze2d LWAIL "
+                f"runs without it: {lacking}."
+            )
+        )
+        return section
+    section.blocks.append(
+        Text(
+            "What the map shows: the final critic's pseudo-reward sigmoid(-f(phi(s), phi(s'))) "
+            "at s = s' = (x, y, 0, 0), the ball at rest at each point, over the free cells. "
+            "The critic reads a pair of 4-dim states and a picture shows two numbers; this "
+            "slice lets the reward vary with position alone, and is close to the pairs the "
+            "critic saw where consecutive states lie a small fraction of a cell apart (the "
+            "caption gives the expert's mean step and speed, to judge the at-rest slice by)."
+        )
+    )
+    for run in saved:
+        config = json.loads(run.config)
+        title = f"{run.task}, {run.run}"
+        try:
+            reward = critic_reward(results / run.run)
+            path = expert_path(config)
+            paths = path.paths if isinstance(path, ExpertPath) else []
+            figure = reward_heatmap(reward, _layout(run.task), title, paths)
+        except Exception as exc:  # an unreadable critic.pt or dataset: report it, keep going
+            section.blocks.append(Text(f"`{run.run}`: not drawn: {type(exc).__name__}: {exc}"))
+            continue
+        if isinstance(path, ExpertPath):
+            expert = (
+                f"White: the expert path, {path.source}; its consecutive states are "
+                f"{path.step:.3f} m apart on average (a cell is 1 m), at {path.speed:.2f} m/s."
+            )
+        else:
+            expert = f"The expert path is not drawn: {path}."
+        caption = f"Pseudo-reward of `{run.run}`'s final critic over {run.task}. {expert}"
+        section.blocks.append(Plot(slug(f"heatmap-{run.run}"), caption, figure))
+    return section
+
+
+def _layout(task: str) -> Layout:
+    """The maze of a maze2d task (imported on use: lwail.maze2d loads gymnasium-robotics)."""
+    from lwail.maze2d import layout
+
+    return layout(maze_of(task))
+
+
+def other_grids_section(scores: pd.DataFrame, frame: pd.DataFrame) -> Section:
+    """The runs' own grids that are not the paper's (a suite file's rows by label, or runs
+    without a suite by method and setting), with learning curves per task."""
+    from lwail.suites import load_suite, suite_names
+
+    section = Section("Our other grids: every run by its own suite")
+    names = sorted(set(scores["suite"]) - set(paper_grids()) - {NO_SUITE})
+    grids = [(name, scores[scores["suite"] == name]) for name in names]
+    unlabelled = scores[scores["suite"] == NO_SUITE]
+    if not unlabelled.empty:
+        grids.append((NO_SUITE, unlabelled.assign(row=unlabelled["setting"])))
+    runs = counted(frame)
+    experts = expert_scores(scores)
+    for name, mine in grids:
+        title = load_suite(name).title if name in suite_names() else f"Suite {name}"
+        if name == NO_SUITE:
+            title = "Runs made outside a suite, by method and setting"
+        spec = runs_spec(name, title, mine)
+        here_budgets = budgets(mine)
+        for budget in here_budgets:
+            here = at_budget(mine, budget)
+            caption = f"{title}: final scores, {budget}"
+            section.blocks.append(Table(caption, cells_grid(table_cells(here, spec), spec, budget)))
+            curves = runs.drop(columns="row").merge(here[["run", "row"]], on="run")
+            short = f"{name if name != NO_SUITE else 'outside a suite'}, {budget}"
+            figure = learning_curves(curves, spec.rows, spec.columns, short, None, experts)
+            plot = (
+                f"{title}: normalized score over training, {budget}: each seed drawn where a "
+                f"task has fewer than {MIN_SEEDS}, else mean ± std; dotted: the expert data's "
+                "own score."
+            )
+            twice = [b.scale for b in here_budgets].count(budget.scale) > 1
+            at = f"{budget.scale}-{budget.short}" if twice else budget.scale
+            section.blocks.append(Plot(slug(f"{name}-{at}-curves"), plot, figure))
+    if not grids:
+        section.blocks.append(Text("None: every run was made by a paper table's suite."))
+    return section
+
+
+def provenance_section(
+    scores: pd.DataFrame, matches: pd.DataFrame, filled: pd.DataFrame
+) -> Section:
+    if scores.empty:
+        return Section("Provenance and cost", [Text("No counted runs.")])
+    tasks = sorted(set(scores["task"]))
+    blocks: list[Block] = [
+        Table(
+            "Every counted run: its setting (method and options that differ from its defaults), "
+            "budget, evaluations, final score and the paper's tables (T) and figures (F) whose "
+            "cells it fills (passed over: it matches them, but another folder's run of its "
+            "seed fills them)",
+            provenance.runs_grid(scores, matches, filled),
+        ),
+        Table(
+            "Where each run was made: commit (tree dirty: tracked files had changed), machine, "
+            "device, torch and python as its folder records them, threads, wall time",
+            provenance.cost_grid(scores),
+        ),
+        Text(provenance.total_cost(scores)),
+        Table(
+            "Each task's expert data and its own normalized score, the ceiling of the runs "
+            "imitating it (runs older than config.json's `expert_score` do not record it)",
+            provenance.expert_grid(scores),
+        ),
+        Table(
+            "ICVF encoders: the file, its training steps and data, as runs record them "
+            "(`encoder_path`, `encoder_steps`, `encoder_dataset`; older runs do not)",
+            provenance.encoder_grid(scores),
+        ),
+        Table(
+            "The Wasserstein critic's input: concat is the paper's (phi(s), phi(s')), "
+            "difference the release's (phi(s), phi(s') - phi(s))",
+            provenance.input_form_grid(scores),
+        ),
+        Table(
+            "Environments: ours (gymnasium 1.x, MuJoCo) beside the paper's (gym with "
+            "mujoco-py, D4RL's v2 data)",
+            provenance.env_grid(tasks),
+        ),
+        Table("Software the run folders record", provenance.run_versions_grid(scores)),
+        Table(
+            "Software on the machine that made this report (not necessarily the runs')",
+            provenance.report_versions_grid(),
+        ),
+    ]
+    return Section("Provenance and cost", blocks)
+
+
+def data_section() -> Section:
+    lines = "\n".join(f"- `{name}`: {what}" for name, what in DATA_FILES.items())
+    return Section(
+        "Data files", [Text(f"Beside this report, for pandas, rliable or a spreadsheet:\n{lines}")]
+    )
+
+
+def skipped_section(frame: pd.DataFrame) -> Section:
+    runs = skipped(frame)
+    block = Text("None.") if runs.empty else Table("Not counted, and why", frame_grid(runs))
+    return Section("Runs not counted", [block])
