@@ -69,7 +69,7 @@ class Evaluations:
             seed=self.config.seed + 100,
             scorer=self.scorer,
         )
-        check_finite(stats, f"evaluation at step {step}")
+        check_finite(stats, step, "evaluation")
         self.run.log_eval({"step": step, **stats})
         self.progress.evaluated(step, stats)
         self.last = (step, stats)
@@ -111,7 +111,7 @@ class TrainLog(KVWriter):
         if not row:
             return
         at = self.step()
-        check_finite({k: v for k, v in row.items() if "loss" in k}, f"{self.where} at step {at}")
+        check_finite({k: v for k, v in row.items() if "loss" in k}, at, self.where)
         self.run.log_train({"step": at, **row})
 
     def close(self) -> None:
@@ -251,6 +251,9 @@ class EvaluateOnRollouts(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         step = self.model.num_timesteps
+        # SB3 dumps an update's losses after the next rollout: check them before its policy acts
+        recorded = self.model.logger.name_to_value
+        check_finite({k: v for k, v in recorded.items() if "loss" in k}, step, "PPO update")
         self.evaluations.progress.advance_to(step)
         if step >= self.next_step:
             self.evaluations.sb3(step, self.model.policy)

@@ -88,7 +88,7 @@ from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
 from lwail.methods import Method, register
 from lwail.progress import Progress
-from lwail.runs import Run
+from lwail.runs import Run, check_finite
 from lwail.tasks import Task, get_task
 
 TUNED_DIR = Path(imitation.__file__).parent / "scripts" / "config" / "tuned_hps"
@@ -352,6 +352,20 @@ def evaluation_batches(n_batches: int, evaluations: int) -> list[int]:
     return sorted({-(-n_batches * i // evaluations) for i in range(1, evaluations + 1)})
 
 
+def finite_loss(
+    loss: Callable[..., bc.BCTrainingMetrics], step: Callable[[], int]
+) -> Callable[..., bc.BCTrainingMetrics]:
+    """imitation's BC loss, checked finite at every batch (`step()` is the batch's number): its
+    logger reports one batch in `log_every`, and a diverged policy must not be evaluated."""
+
+    def checked(*args: Any) -> bc.BCTrainingMetrics:
+        metrics = loss(*args)
+        check_finite({"bc/loss": metrics.loss.item()}, step(), "BC")
+        return metrics
+
+    return checked
+
+
 def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
     """imitation's `BC.train` over the budget's epochs (module doc), evaluated on the schedule
     of `evaluation_batches`; the curve's step is gradient batches."""
@@ -397,6 +411,7 @@ def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
             device=config.device,
             custom_logger=library_logger(folder, TrainLog(run, lambda: batches + 1, "BC")),
         )
+        trainer.loss_calculator = finite_loss(trainer.loss_calculator, lambda: batches + 1)
         bar = Progress(total, f"{task.name} s{config.seed}", progress, "batch")
         evaluations = Evaluations(config, task, run, bar)
         run.begin()

@@ -24,7 +24,8 @@ expectations); expert transitions carry done = 0 (the demonstrations keep no ter
 expert batches are drawn without replacement, tiled when the expert set is smaller than a batch
 (subsampled demonstrations, Table 6).
 Own loop rather than `train_off_policy`, whose learner is TD3 with TD3's exploration; the
-buffer, evaluation, run logging, progress line and NaN checks are the shared ones.
+buffer, evaluation, run logging, progress line, NaN checks and checkpoints (`lwail.checkpoint`:
+a rerun of an interrupted run resumes from its last evaluation) are the shared ones.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -41,6 +42,7 @@ from torch import Tensor, nn
 
 from baselines.common import draw_indices
 from lwail.buffer import ReplayBuffer
+from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demos import demonstrations_for
 from lwail.encoders import Identity, embed, encoder_for
@@ -202,6 +204,10 @@ class QNetwork(nn.Module):
         return self.net(torch.cat([features, actions], dim=-1)).squeeze(-1)
 
 
+STATE_MODULES = ("actor", "q", "q_target", "actor_optimizer", "q_optimizer")
+"""What IQLearn's `state_dict` holds besides its generator."""
+
+
 class IQLearn:
     """Q, its target, the actor, their optimizers. `update` takes an agent and an expert batch
     and never touches a buffer or an env."""
@@ -227,6 +233,18 @@ class IQLearn:
         self.q_target = copy.deepcopy(self.q).requires_grad_(False)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
         self.q_optimizer = torch.optim.Adam(self.q.parameters(), lr=config.critic_lr)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, optimizers and the generator's state (the encoder is frozen)."""
+        return {
+            **{name: getattr(self, name).state_dict() for name in STATE_MODULES},
+            "generator": self.generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for name in STATE_MODULES:
+            getattr(self, name).load_state_dict(state[name])
+        self.generator.set_state(state["generator"])
 
     def act(self, obs: Tensor) -> Tensor:
         """An exploratory action for (obs,) or (B, obs) observations."""
@@ -332,21 +350,27 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
 
     def evaluation(step: int) -> dict[str, float]:
         stats = evaluate(policy, eval_env, task, config.eval_episodes, seed=config.seed + 100)
-        check_finite(stats, f"evaluation at step {step}")
+        check_finite(stats, step, "evaluation")
         run.log_eval({"step": step, **stats})
         return stats
 
-    run.begin()
-    stats = evaluation(0)
     stats_log = TrainStats(run, "IQ-Learn update")
-    obs, _ = env.reset(seed=config.seed)
-    episode_return = 0.0
-    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
-    for step in range(1, config.total_steps + 1):
+    if run.begin(resumable=True):  # the folder's checkpoint (`lwail.checkpoint`)
+        state = load_checkpoint(run, stats_log)
+        agent.load_state_dict(state["agent"])
+        buffer.load_state_dict(state["buffer"])
+        obs, episode_return = restore_env(env, state["env"], config.seed)
+        done, stats = state["step"], state["evaluation"]
+    else:
+        done, stats = 0, evaluation(0)
+        obs, _ = env.reset(seed=config.seed)
+        episode_return = 0.0
+    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, done=done)
+    for step in range(done + 1, config.total_steps + 1):
         action = np.clip(agent.act(as_tensor(obs))[0].cpu().numpy(), low, high)
         next_obs, reward, terminated, truncated, _ = env.step(action)
         if not (np.all(np.isfinite(next_obs)) and math.isfinite(reward)):
-            raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
+            raise TrainingDiverged(step, "the env returned a non-finite observation or reward")
         buffer.add(obs, action, reward, next_obs, terminated)
         episode_return += float(reward)
         obs = next_obs
@@ -361,11 +385,23 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
                 expert_obs[i], expert_actions[i], expert_done, expert_next_obs[i], expert_done
             )
             info = agent.update(buffer.sample(config.batch_size, generator), expert)
+            check_finite(info, step, "IQ-Learn update")  # floats already: checking is free
             stats_log.add(info)
         stats_log.step(step)
 
         if step % config.eval_every == 0 or step == config.total_steps:
             stats = evaluation(step)
+            save_checkpoint(
+                run,
+                step,
+                stats_log,
+                {
+                    "evaluation": stats,
+                    "agent": agent.state_dict(),
+                    "buffer": buffer.state_dict(),
+                    "env": env_state(env, obs, episode_return),
+                },
+            )
             bar.evaluated(step, stats)
         elif step % 100 == 0:
             bar.advance_to(step)

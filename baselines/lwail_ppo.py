@@ -94,7 +94,7 @@ def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> 
     buffer = ReplayBuffer(task.obs_dim, task.act_dim, window, config.device)
 
     def on_update(step: int, stats: dict[str, float]) -> None:
-        check_finite(stats, f"critic update at step {step}")
+        check_finite(stats, step, "critic update")
         run.log_train({"step": step, **stats})
 
     assert config.ppo.n_envs is not None and config.ppo.rollout_steps is not None

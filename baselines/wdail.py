@@ -245,7 +245,7 @@ class CriticOnRollout(BaseCallback):
         stats = {key: float(np.mean([row[key] for row in rows])) for key in rows[0]}
         stats |= {"critic/reward": rewards.mean().item(), "critic/updates": float(self.rollouts)}
         step = self.model.num_timesteps
-        check_finite(stats, f"critic update at step {step}")
+        check_finite(stats, step, "critic update")
         self.run.log_train({"step": step, **stats})
         rollout = self.model.rollout_buffer
         rollout.rewards += rewards.cpu().numpy().reshape(rollout.rewards.shape)

@@ -89,6 +89,19 @@ class ReplayBuffer:
         self.size = min(self.size + 1, self.capacity)
         self.added += 1
 
+    def state_dict(self) -> dict[str, Tensor | int]:
+        """The filled rows (a copy: saving a view would save the whole storage) and counters."""
+        return {
+            "rows": self.storage[: self.size].clone(),
+            "position": self.position,
+            "size": self.size,
+            "added": self.added,
+        }
+
+    def load_state_dict(self, state: dict[str, Tensor | int]) -> None:
+        self.size, self.position, self.added = state["size"], state["position"], state["added"]
+        self.storage[: self.size] = state["rows"]  # type: ignore[misc]
+
     def recent(self, count: int) -> tuple[Tensor, Tensor]:
         """The last `count` added (s, s') pairs, oldest first."""
         index = (torch.arange(self.position - count, self.position, device=self.device)) % (

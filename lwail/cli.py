@@ -1,7 +1,8 @@
 """The `lwail` command: envs, data, icvf, expert, train, methods, suite, report, demo.
 
 Bad input of any kind ends in one line `lwail: error: ...` on stderr and exit status 2, before
-anything is written.
+anything is written. A run that started and then failed (it diverged, the disk filled)
+ends in one line too, exit status 1: its folder says `failed` and why, its log has the traceback.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from lwail.errors import UserError
+from lwail.errors import RunFailed, UserError
 from lwail.parsing import parse_set, positive_int, seed, seed_range
 
 
@@ -49,6 +50,38 @@ def cmd_methods(args: argparse.Namespace) -> int:
     return 0
 
 
+TRAIN_OPTIONS = {
+    "task": "--task",
+    "seed": "--seed or --seeds",
+    "scale": "--scale",
+    "device": "--device",
+    "total_steps": "--steps",
+    "encoder": "--encoder",
+    "expert_dataset": "--expert-dataset",
+    "num_trajectories": "--trajectories",
+    "subsample": "--subsample",
+}
+"""Config fields that have their own `lwail train` option: the option's value is the one
+checked (a task name, a scale's budgets), so `--set` may not set them."""
+EXPERT_OPTIONS = {
+    "task": "the TASK argument",
+    "seed": "--seed",
+    "scale": "--scale",
+    "device": "--device",
+    "total_steps": "--steps",
+}
+"""The same for `lwail expert train`."""
+
+
+def set_overrides(items: list[str], config: Any, options: dict[str, str]) -> dict[str, Any]:
+    """`--set KEY=VALUE` overrides of `config`, refusing the fields `options` sets."""
+    overrides = parse_set(items, config)
+    for key in overrides:
+        if key in options:
+            raise UserError(f"--set {key}: give it with {options[key]}, not --set")
+    return overrides
+
+
 def train_fields(args: argparse.Namespace) -> dict[str, object]:
     """The config fields the train options set (only those given)."""
     fields: dict[str, object] = {"task": args.task, "seed": args.seed, "device": args.device}
@@ -83,7 +116,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     if "encoder" in fields and "encoder" not in known:
         raise UserError(f"method {method.name} takes no --encoder")
     config = method.config(args.scale, **fields)
-    config = method.config(args.scale, **fields, **parse_set(args.set, config))
+    config = method.config(args.scale, **fields, **set_overrides(args.set, config, TRAIN_OPTIONS))
     apply_threads(args)
     if args.seeds is not None:
         if args.seed != 0:
@@ -93,7 +126,13 @@ def cmd_train(args: argparse.Namespace) -> int:
         for out in run_method_seeds(method, configs, outs, force=args.force):
             print(f"run complete: {out}")
         return 0
-    out = run_method(method, config, Path(args.out) if args.out else None, force=args.force)
+    out = run_method(
+        method,
+        config,
+        Path(args.out) if args.out else None,
+        force=args.force,
+        keep_checkpoint=args.keep_checkpoint,
+    )
     print(f"run complete: {out}")
     return 0
 
@@ -111,7 +150,7 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
     if args.steps is not None:
         fields["total_steps"] = args.steps
     config = method.config(args.scale, **fields)
-    config = method.config(args.scale, **fields, **parse_set(args.set, config))
+    config = method.config(args.scale, **fields, **set_overrides(args.set, config, EXPERT_OPTIONS))
     apply_threads(args)
     out = Path(args.out) if args.out else cache_dir() / "experts" / f"{args.task}-td3.pt"
     if out.suffix != ".pt":
@@ -216,7 +255,16 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--expert-dataset", help="Minari dataset id of the expert data")
     train.add_argument("--trajectories", type=trajectories, default=1, help="N or all")
     train.add_argument("--subsample", type=positive_int, help="keep 1 expert pair in N")
-    train.add_argument("--force", action="store_true", help="overwrite a complete run")
+    train.add_argument(
+        "--force",
+        action="store_true",
+        help="start over, replacing the folder's run (kept until the new one completes)",
+    )
+    train.add_argument(
+        "--keep-checkpoint",
+        action="store_true",
+        help="keep checkpoint.pt when the run completes (one --seed; deleted by default)",
+    )
     add_common(train)
     train.set_defaults(func=cmd_train)
 
@@ -259,8 +307,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except UserError as exc:
-        print(f"lwail: error: {exc}", file=sys.stderr)
+        # one line even where a library's message inside it has several
+        print(f"lwail: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    except RunFailed as exc:  # the run's folder says why; its log has the traceback
+        from lwail.progress import close_all
+
+        close_all()
+        print(f"lwail: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

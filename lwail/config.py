@@ -10,6 +10,7 @@ of the loop runs within seconds. It exercises code paths and learns nothing.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -190,28 +191,133 @@ def scaled(config: Any, scale: str) -> Any:
     return with_overrides(config, {**SCALES[scale], "scale": scale})
 
 
+MAX_BUDGET = 10**9
+"""The largest step or dataset budget a config may ask for, 1000 times the paper's 1M env steps:
+a mistyped 10^20 is refused before anything is written, not found at the first evaluation."""
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The values a numeric config field may take: finite numbers from `low` to `high`, each
+    end included unless `open_low` / `open_high` says otherwise."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    open_low: bool = False
+    open_high: bool = False
+
+    def admits(self, value: float) -> bool:
+        if isinstance(value, float) and not math.isfinite(value):
+            return False
+        above = value > self.low if self.open_low else value >= self.low
+        below = value < self.high if self.open_high else value <= self.high
+        return above and below
+
+    def describe(self, integer: bool) -> str:
+        """E.g. 'a positive integer', 'a number in (0, 1]', for the error message."""
+        kind = "an integer" if integer else "a number"
+        if self.high < math.inf:
+            low, high = "(["[not self.open_low], ")]"[not self.open_high]
+            return f"{kind} in {low}{_number(self.low)}, {_number(self.high)}{high}"
+        if self.low == -math.inf:
+            return "a finite number"
+        if self.low == 0 and self.open_low:
+            return "a positive integer" if integer else "a finite number > 0"
+        return f"{kind} {'>' if self.open_low else '>='} {_number(self.low)}"
+
+
+def _number(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
+POSITIVE = Bound(0, open_low=True)
+NON_NEGATIVE = Bound(0)
+DISCOUNT = Bound(0, 1, open_low=True)
+PROBABILITY = Bound(0, 1)
+BUDGET = Bound(1, MAX_BUDGET)
+
+FIELD_BOUNDS: dict[str, Bound] = {
+    **dict.fromkeys(("total_steps", "icvf_steps", "random_dataset_size"), BUDGET),
+    # sizes, counts, schedules (a tuple field's bound holds for each of its entries)
+    **dict.fromkeys(
+        (
+            "eval_every", "eval_episodes", "subsample", "num_trajectories", "trajectory_pool",
+            "learning_starts", "critic_starts", "batch_size", "demo_batch_size", "buffer_size",
+            "gen_replay_buffer_capacity", "policy_delay", "update_every", "steps",
+            "warmup_steps", "n_disc_updates_per_round", "n_epochs", "n_batches", "epochs",
+            "n_envs", "rollout_steps", "log_every", "ensemble", "dim", "hidden", "net_arch",
+        ),
+        POSITIVE,
+    ),
+    **dict.fromkeys(
+        (
+            "seed", "start_steps", "pretrain_steps", "update_steps", "warmup_rollouts",
+            "freeze_obs_norm_after",
+        ),
+        NON_NEGATIVE,
+    ),
+    # rates, scales and coefficients
+    **dict.fromkeys(("lr", "actor_lr", "critic_lr", "learning_rate", "temperature_lr"), POSITIVE),
+    **dict.fromkeys(
+        ("temperature", "initial_temperature", "chi2_alpha", "alpha", "beta", "clip_range",
+         "max_grad_norm", "grad_clip"),
+        POSITIVE,
+    ),
+    **dict.fromkeys(
+        ("policy_noise", "noise_clip", "exploration_noise", "noise_std", "gp_coef", "ent_coef",
+         "vf_coef", "ent_weight", "l2_weight"),
+        NON_NEGATIVE,
+    ),
+    **dict.fromkeys(("gamma", "tau", "key_tau"), DISCOUNT),
+    **dict.fromkeys(
+        ("gae_lambda", "p_current_goal", "p_trajectory_goal", "p_random_goal", "p_same_goal"),
+        PROBABILITY,
+    ),
+    "expectile": Bound(0, 1, open_low=True, open_high=True),
+    "expert_fraction": Bound(0, 1, open_high=True),
+    **dict.fromkeys(("log_std_bounds", "target_entropy"), Bound()),
+}  # fmt: skip
+"""The range of every numeric config field of every method, by field name wherever it sits
+(`td3.gamma` and `ppo.gamma` alike); tests/test_bad_input.py checks that none is missing."""
+
+
+def numeric_fields(config: Any, prefix: str = "") -> list[tuple[str, str, Any]]:
+    """(dotted key, field name, value) of every numeric field of `config` and of the configs
+    nested in it, tuples of numbers included; bools, strings and None are not numeric."""
+    found = []
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            found += numeric_fields(value, f"{prefix}{f.name}.")
+        elif _is_number(value) or (
+            isinstance(value, tuple) and value and all(_is_number(v) for v in value)
+        ):
+            found.append((f"{prefix}{f.name}", f.name, value))
+    return found
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def check_bounds(config: Any) -> None:
+    """Refuse a numeric field outside its FIELD_BOUNDS range (or any non-finite one), naming the
+    field, its range and the value."""
+    for key, name, value in numeric_fields(config):
+        bound = FIELD_BOUNDS.get(name, Bound())
+        for number in value if isinstance(value, tuple) else (value,):
+            if not bound.admits(number):
+                integer = isinstance(number, int)
+                raise UserError(f"{key} must be {bound.describe(integer)}, got {value!r}")
+
+
 def validate(config: RunConfig) -> None:
     """Refuse budgets and options that cannot run, with the reason."""
-    positive = ["total_steps", "eval_every", "eval_episodes", "subsample"]
-    if isinstance(config, OffPolicyConfig):
-        positive += ["learning_starts"]
-    for name in positive:
-        value = getattr(config, name)
-        if not isinstance(value, int) or value <= 0:
-            raise UserError(f"{name} must be a positive integer, got {value!r}")
-    if config.num_trajectories is not None and config.num_trajectories <= 0:
-        raise UserError(f"num_trajectories must be positive or all, got {config.num_trajectories}")
-    if config.seed < 0:
-        raise UserError(f"seed must be >= 0, got {config.seed}")
+    check_bounds(config)
     choose("device", config.device.split(":")[0], ("cpu", "cuda"))
     if isinstance(config, OffPolicyConfig):
         choose("compile", config.compile, ("auto", "on", "off"))
         choose("matmul_precision", config.matmul_precision, ("highest", "high", "medium"))
-    if isinstance(config, OffPolicyConfig) and config.start_steps < 0:
-        raise UserError(f"start_steps must be >= 0, got {config.start_steps}")
-    critic = getattr(config, "critic", None)
-    if isinstance(critic, CriticConfig) and critic.update_every <= 0:
-        raise UserError("critic.update_every must be a positive integer")
     if (
         isinstance(config, EncoderConfig)
         and config.encoder not in ("auto", "none", "pwdice", "curl")

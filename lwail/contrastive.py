@@ -21,7 +21,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from tqdm import tqdm
 
-from lwail.errors import UserError
+from lwail.errors import UserError, first_line
 from lwail.icvf import Phi
 from lwail.io import write_with
 from lwail.nets import mlp
@@ -131,7 +131,7 @@ def load_pwdice(path: str | os.PathLike[str], obs_dim: int) -> ContrastiveEncode
     try:
         payload = torch.load(Path(path), map_location="cpu", weights_only=True)
     except Exception as exc:  # corrupt or foreign file
-        raise UserError(f"cannot read PW-DICE encoder {path}: {exc}") from None
+        raise UserError(f"cannot read PW-DICE encoder {path}: {first_line(exc)}") from None
     if not isinstance(payload, dict) or payload.get("kind") != PWDICE_KIND:
         raise UserError(f"{path} is not a PW-DICE encoder")
     if payload["obs_dim"] != obs_dim:
@@ -177,6 +177,20 @@ class CURLEncoder(nn.Module):
 
     def forward(self, obs: Tensor) -> Tensor:
         return self.phi(obs)
+
+    def training_state(self) -> dict[str, Any]:
+        """phi, its key encoder, the bilinear map, their optimizer and phi's initial weights
+        (which `curl/weight_change` measures from), for checkpoints."""
+        return {
+            "weights": self.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "initial": [p.clone() for p in self.initial],
+        }
+
+    def load_training_state(self, state: dict[str, Any]) -> None:
+        self.load_state_dict(state["weights"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.initial = [p.clone() for p in state["initial"]]
 
     def curl_loss(self, obs: Tensor, generator: torch.Generator) -> tuple[Tensor, Tensor]:
         std = self.config.noise_std

@@ -1,4 +1,4 @@
-"""The one exception type the CLI turns into a single clear line and a non-zero exit."""
+"""The exceptions the CLI turns into a single clear line and a non-zero exit."""
 
 
 class UserError(Exception):
@@ -8,8 +8,21 @@ class UserError(Exception):
     """
 
 
+class RunFailed(Exception):
+    """A run that had started stopped (it diverged, the disk filled): its folder says `failed`
+    and why, its traceback is in its log; the message is one line naming both."""
+
+
 def choose(kind: str, name: str, valid: list[str] | tuple[str, ...]) -> str:
     """Return `name` if it is one of `valid`, else raise a UserError listing the choices."""
     if name not in valid:
         raise UserError(f"unknown {kind} {name!r}; valid: {', '.join(valid)}")
     return name
+
+
+def first_line(exc: BaseException) -> str:
+    """`Type: message` of an exception, its message cut to its first sentence: libraries
+    (torch's loader) explain over several lines, and a UserError is one."""
+    lines = str(exc).strip().splitlines()
+    sentence = lines[0].split(". ")[0].rstrip(".") if lines else ""
+    return f"{type(exc).__name__}: {sentence}".rstrip(": ")

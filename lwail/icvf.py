@@ -17,7 +17,7 @@ import torch
 from torch import Tensor, nn
 from tqdm import tqdm
 
-from lwail.errors import UserError
+from lwail.errors import UserError, first_line
 from lwail.io import write_with
 from lwail.nets import mlp
 
@@ -302,12 +302,12 @@ def load_encoder(path: str | os.PathLike[str], obs_dim: int | None = None) -> Ph
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a corrupt or foreign file
-        raise UserError(f"cannot read encoder {path}: {type(exc).__name__}: {exc}") from None
+        raise UserError(f"cannot read encoder {path}: {first_line(exc)}") from None
     if isinstance(payload, dict) and payload.get("kind") == ENCODER_KIND:
-        state = payload["state_dict"]
-    elif isinstance(payload, dict) and all(isinstance(v, Tensor) for v in payload.values()):
-        state = payload  # the authors' released format
+        state = payload.get("state_dict")
     else:
+        state = payload  # the authors' released format: a bare state dict
+    if not isinstance(state, dict) or not all(isinstance(v, Tensor) for v in state.values()):
         raise UserError(f"{path} is not an encoder: expected a state dict with net.0.*, net.2.*")
     expected = {"net.0.weight", "net.0.bias", "net.2.weight", "net.2.bias"}
     if set(state) != expected:
@@ -315,8 +315,19 @@ def load_encoder(path: str | os.PathLike[str], obs_dim: int | None = None) -> Ph
             f"{path} has keys {sorted(state)}; an encoder has {sorted(expected)} "
             "(Linear-GELU-Linear-GELU)"
         )
-    hidden = (state["net.0.weight"].shape[0], state["net.2.weight"].shape[0])
-    in_dim = state["net.0.weight"].shape[1]
+    shapes = {key: tuple(state[key].shape) for key in sorted(expected)}
+    first, second = shapes["net.0.weight"], shapes["net.2.weight"]
+    if not (
+        len(first) == len(second) == 2
+        and shapes["net.0.bias"] == first[:1]
+        and second[1:] == first[:1]
+        and shapes["net.2.bias"] == second[:1]
+    ):
+        raise UserError(
+            f"{path}: layer shapes {shapes} do not chain; an encoder is Linear(obs, h1)-GELU-"
+            "Linear(h1, h2)-GELU (weights (h1, obs), (h2, h1), biases (h1,), (h2,))"
+        )
+    hidden, in_dim = (first[0], second[0]), first[1]
     if obs_dim is not None and in_dim != obs_dim:
         raise UserError(
             f"encoder {path} takes {in_dim}-dim observations but the task has {obs_dim}"

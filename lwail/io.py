@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from lwail.errors import UserError
+
 
 @contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path beside `path`; rename it onto `path` only if the block succeeds."""
+    """Yield a temporary path beside `path`; rename it onto `path` only if the block succeeds.
+    A writer failing on a full disk raises OSError ENOSPC, whatever it raised itself."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -24,8 +29,17 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         # mkstemp makes the file private (0600); the result gets a new file's usual mode
         tmp_path.chmod(0o666 & ~current_umask())
         os.replace(tmp_path, path)
+    except Exception as exc:
+        # torch.save reports a full disk as a RuntimeError ("unexpected pos ...")
+        if not isinstance(exc, OSError) and shutil.disk_usage(path.parent).free < FULL_DISK:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path)) from exc
+        raise
     finally:
         tmp_path.unlink(missing_ok=True)
+
+
+FULL_DISK = 1 << 20
+"""Free bytes below which a filesystem counts as full (a failed write's own file held open)."""
 
 
 def current_umask() -> int:
@@ -48,3 +62,20 @@ def write_with(path: str | os.PathLike[str], writer: Callable[[Path], None]) -> 
     """Write through `writer(tmp_path)` (for torch.save, np.savez, ...), then rename."""
     with atomic_path(path) as tmp:
         writer(tmp)
+
+
+def check_writable_folder(path: str | os.PathLike[str], what: str) -> None:
+    """Refuse, with a UserError naming `what`, a folder that cannot be made or written to: a
+    file in its place or above it, or a parent this process cannot write in. Tried with a
+    temporary file, the one test that root's permissions and read-only mounts answer truly."""
+    path = Path(path)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UserError(f"{what} {path}: {existing} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as exc:
+        raise UserError(f"{what} {path}: cannot write in {existing} ({exc.strerror})") from None

@@ -8,8 +8,10 @@ register themselves from `baselines/`.
 from __future__ import annotations
 
 import contextlib
+import errno
+import gc
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,7 +19,8 @@ from typing import Any
 import torch
 
 from lwail.config import EncoderConfig, RunConfig, scaled, to_dict, validate, with_overrides
-from lwail.errors import UserError, choose
+from lwail.errors import RunFailed, UserError, choose
+from lwail.io import check_writable_folder, write_text
 from lwail.runs import Run, TrainingDiverged, default_run_dir
 
 TrainFn = Callable[[Any, Run, bool], None]
@@ -90,26 +93,41 @@ def run_method(
     force: bool = False,
     progress: bool = True,
     labels: dict[str, Any] | None = None,
+    keep_checkpoint: bool = False,
 ) -> Path:
     """Train `method` with `config` into `out`; a divergence or crash marks the run failed
-    (with the reason in status.json) and re-raises."""
+    (with the reason in status.json) and re-raises, a divergence or a full disk as a one-line
+    RunFailed (`stop`) with the traceback in the run's error.log. A folder holding an unfinished
+    run of the same config resumes from its checkpoint, if the method checkpoints
+    (`lwail.runs.Run`)."""
     validate(config)
     out = out or default_run_dir(config.scale, method.name, config.task, config.seed)
-    run = Run(Path(out), method.name, recorded_config(config), force=force, labels=labels)
+    check_writable_folder(out, "run folder")
+    run = Run(
+        Path(out),
+        method.name,
+        recorded_config(config),
+        force=force,
+        labels=labels,
+        keep_checkpoint=keep_checkpoint,
+    )
     torch.manual_seed(config.seed)  # network inits draw from here, in construction order
     try:
-        method.train(config, run, progress)
-    except TrainingDiverged as exc:
-        run.fail(f"diverged: {exc}")
-        raise
+        with unchecked_distributions():
+            method.train(config, run, progress)
     except KeyboardInterrupt:
         run.fail("interrupted")
         raise
     except UserError:
         raise  # bad input found during set-up: nothing was written
     except Exception as exc:
+        reason = stop_reason(exc)
+        if reason is not None:
+            raise stop([run], exc, reason) from exc
         run.fail(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}")
         raise
+    finally:
+        run.release()
     return Path(out)
 
 
@@ -134,6 +152,8 @@ def run_method_seeds(
     for config in configs:
         validate(config)
     outs = outs or [default_run_dir(c.scale, method.name, c.task, c.seed) for c in configs]
+    for out in outs:
+        check_writable_folder(out, "run folder")
     runs = [
         Run(Path(out), method.name, recorded_config(config), force=force)
         for out, config in zip(outs, configs, strict=True)
@@ -147,10 +167,76 @@ def run_method_seeds(
     except UserError:
         raise
     except BaseException as exc:
+        stopped = stop_reason(exc)
+        if stopped is not None:
+            raise stop(runs, exc, f"batched seeds: {stopped}") from exc
         reason = (
             "interrupted" if isinstance(exc, KeyboardInterrupt) else f"{type(exc).__name__}: {exc}"
         )
         for run in runs:
             run.fail(f"batched seeds: {reason}")
         raise
+    finally:
+        for run in runs:
+            run.release()
     return [Path(o) for o in outs]
+
+
+ERROR_LOG = "error.log"
+"""The traceback of a run stopped by a divergence or a full disk, in its folder; the console
+gets one line."""
+
+
+def stop_reason(exc: BaseException) -> str | None:
+    """The one line of a run stopped by a divergence or a full disk, None for other failures
+    (a bug, whose traceback stays on the console)."""
+    if isinstance(exc, TrainingDiverged):
+        return f"run diverged {exc}"
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        where = f" writing {exc.filename}" if exc.filename else ""
+        return f"run failed: no space left on device{where}"
+    return None
+
+
+def stop(runs: Sequence[Run], exc: BaseException, reason: str) -> RunFailed:
+    """Mark the runs failed with `reason` and write `exc`'s traceback to their error.log, as far
+    as the disk lets them be written; returns the one line to raise, naming the first log."""
+    text = "".join(traceback.format_exception(exc))
+    release_frames(exc)
+    if not runs[0].started:
+        return RunFailed(f"{reason}; before the run started: nothing written to {runs[0].out}")
+    try:
+        for run in runs:
+            write_text(run.out / ERROR_LOG, text)
+        logged = f"log at {runs[0].out / ERROR_LOG}"
+    except OSError:
+        logged = "the log could not be written"
+    try:
+        for run in runs:
+            run.fail(reason)
+        status = "status failed"
+    except OSError:
+        status = "status.json could not be written"
+    return RunFailed(f"{reason}; {status}; {logged}")
+
+
+def release_frames(exc: BaseException | None) -> None:
+    """Free the locals of the frames `exc` (and what it was raised in handling of) left: a
+    half-written file still open in one keeps its space taken on a full disk."""
+    while exc is not None:
+        traceback.clear_frames(exc.__traceback__)
+        exc = exc.__context__
+    gc.collect()
+
+
+@contextlib.contextmanager
+def unchecked_distributions() -> Iterator[None]:
+    """torch.distributions without their argument checks for the block: a diverged policy's NaN
+    then reaches the losses the run checks (`lwail.runs.check_finite`) instead of raising a
+    ValueError that prints the tensors (SB3's and imitation's policies, IQ-Learn's actor)."""
+    before = torch.distributions.Distribution._validate_args  # no public getter
+    torch.distributions.Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        torch.distributions.Distribution.set_default_validate_args(before)

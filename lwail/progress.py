@@ -8,6 +8,7 @@ Methods whose loop is someone else's (SB3's PPO, imitation's BC) report through 
 from __future__ import annotations
 
 import time
+from weakref import WeakSet
 
 from tqdm import tqdm
 
@@ -19,17 +20,31 @@ def eval_line(step: int, total: int, stats: dict[str, float], rate: float) -> st
     return (
         f"step {step}/{total} | return {stats['return']:.1f} "
         f"| score {stats['normalized_score']:.1f}{pseudo} | {rate:.0f} steps/s "
-        f"| ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}"
+        f"| ETA {duration(eta)}"
     )
 
 
-class Progress:
-    """A bar over `total` steps; `evaluated` writes the line (none for the step-0 evaluation)."""
+def duration(seconds: float) -> str:
+    """H:MM:SS, the hours unbounded (strftime of gmtime wraps them at 24 and fails past year
+    9999)."""
+    minutes, secs = divmod(int(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}:{minutes:02d}:{secs:02d}"
 
-    def __init__(self, total: int, desc: str, enabled: bool, unit: str = "step") -> None:
+
+class Progress:
+    """A bar over `total` steps, `done` of them before this process (a resumed run);
+    `evaluated` writes the line (none for the step-0 evaluation)."""
+
+    def __init__(
+        self, total: int, desc: str, enabled: bool, unit: str = "step", done: int = 0
+    ) -> None:
         self.total, self.enabled = total, enabled
-        self.bar = tqdm(total=total, desc=desc, disable=not enabled, mininterval=2.0, unit=unit)
-        self.last_time, self.last_step = time.time(), 0
+        self.bar = tqdm(
+            total=total, initial=done, desc=desc, disable=not enabled, mininterval=2.0, unit=unit
+        )
+        self.last_time, self.last_step = time.time(), done
+        OPEN.add(self)
 
     def advance_to(self, step: int) -> None:
         """Move the bar to `step` (steps done so far)."""
@@ -47,3 +62,14 @@ class Progress:
 
     def close(self) -> None:
         self.bar.close()
+        OPEN.discard(self)
+
+
+OPEN: WeakSet[Progress] = WeakSet()
+"""The bars not closed yet: a run that fails leaves its bar open."""
+
+
+def close_all() -> None:
+    """Close the bars a failed run left open, so that the error after them starts a line."""
+    for progress in list(OPEN):
+        progress.close()

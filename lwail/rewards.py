@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -47,6 +47,14 @@ class RewardSource(Protocol):
         """Mean per-step learned reward over evaluation pairs, with and without the sigmoid."""
         ...
 
+    def checkpoint(self, buffer: ReplayBuffer) -> dict[str, Any]:
+        """The source's state for a checkpoint (`lwail.checkpoint`), `buffer` the one it sees."""
+        ...
+
+    def restore(self, state: dict[str, Any], buffer: ReplayBuffer) -> None:
+        """Go on from `checkpoint`'s state, `buffer` already restored."""
+        ...
+
 
 class EnvReward:
     """TD3 on the true reward (Table 10, first row)."""
@@ -67,6 +75,12 @@ class EnvReward:
 
     def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
         return {}
+
+    def checkpoint(self, buffer: ReplayBuffer) -> dict[str, Any]:
+        return {}
+
+    def restore(self, state: dict[str, Any], buffer: ReplayBuffer) -> None:
+        pass
 
 
 class SigmoidEnvReward(EnvReward):
@@ -232,6 +246,42 @@ class WassersteinReward:
                 )
             self.scored_by[stale] = self.updates
         return self.cached_reward[index]
+
+    def checkpoint(self, buffer: ReplayBuffer) -> dict[str, Any]:
+        """Critic, optimizer, schedule, generator, the online encoder's stats since the last
+        critic update and its training state; with the cache, the stored transitions' rewards
+        and the critic versions that scored them. Not the embeddings (2 x 256 floats per
+        transition): `restore` recomputes them."""
+        state: dict[str, Any] = {
+            "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "updates": self.updates,
+            "generator": self.generator.get_state(),
+            "online_stats": list(self.online_stats),
+        }
+        if self.caches_embeddings:
+            state["cached_reward"] = self.cached_reward[: buffer.size].clone()
+            state["scored_by"] = self.scored_by[: buffer.size].clone()
+        if self.online_update is not None:
+            state["encoder"] = self.encoder.training_state()
+        return state
+
+    def restore(self, state: dict[str, Any], buffer: ReplayBuffer) -> None:
+        """`checkpoint`'s state; the embeddings of `buffer`'s transitions recomputed one
+        transition at a time, as `observe` first computed them, so that they are the same
+        numbers (a larger batch may round differently)."""
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = state["updates"]
+        self.generator.set_state(state["generator"])
+        self.online_stats = list(state["online_stats"])
+        if self.caches_embeddings:
+            for i in range(buffer.size):
+                self.observe(i, buffer.obs[i : i + 1], buffer.next_obs[i : i + 1])
+            self.cached_reward[: buffer.size] = state["cached_reward"]
+            self.scored_by[: buffer.size] = state["scored_by"]
+        if self.online_update is not None:
+            self.encoder.load_training_state(state["encoder"])
 
     def save(self, out: Path) -> None:
         """The final critic as `out/critic.pt` (a state dict; the report's heat map reads it)."""

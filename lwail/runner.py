@@ -5,8 +5,9 @@ folder with `run_method`; the runner decides nothing about the grid (`lwail.suit
 Resuming is by the run folders, not by Tune's experiment state, so it works the same for both
 executors and across crashes: a trial whose status.json says `complete` is not run again
 (checked before scheduling and again when the trial starts); any other trial (`running` when the
-runner was killed, `failed`, no folder) starts over in its folder. Runs do not checkpoint, so an
-interrupted run restarts from step 0.
+runner was killed, `failed`, no folder) runs again in its folder: the off-policy methods and
+IQ-Learn resume from the checkpoint of their last evaluation (`lwail.checkpoint`), so does a
+trial Ray retries after a crash; the PPO- and BC-based methods start over from step 0.
 
 Reuse: a trial whose exact run (same method, same resolved config, hence the same seed) is
 complete in another suite's folder under the same storage gets a copy of it instead of a

@@ -4,8 +4,14 @@ Layout of `<out>/`:
   config.json    the method, its labels (suite, row), the resolved config, machine, commit
   curve.csv      one row per evaluation (step, return, normalized_score, ..., pseudo_reward)
   train.csv      training losses, one row per logging interval
-  status.json    {"status": "running" | "complete" | "failed", "reason", "wall_time_s", ...}
-A reader treats a run as finished only when status.json says "complete".
+  status.json    {"status": "running" | "complete" | "failed", "reason", "wall_time_s", "pid",
+                 "host", "heartbeat" (rewritten at every evaluation), ...}
+  checkpoint.pt  the off-policy loop's and IQ-Learn's whole state at the last evaluation, until
+                 the run completes (`lwail.checkpoint`)
+  .lock          the writer's lock (`lwail.lock`)
+  error.log      the traceback of a run that diverged or filled the disk (`lwail.methods.stop`)
+A reader treats a run as finished only when status.json says "complete"; one that says
+"running" while no process holds its lock was interrupted (`run_state`).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import subprocess
 import time
 from collections import defaultdict
@@ -30,17 +37,28 @@ if TYPE_CHECKING:
 
 from lwail.errors import UserError
 from lwail.io import write_json, write_text
+from lwail.lock import FolderLock, holder
 from lwail.paths import PROJECT_ROOT
 
 
 class TrainingDiverged(RuntimeError):
-    """A loss, reward or observation became NaN or inf; the run stops with the reason."""
+    """A loss, reward or observation became NaN or inf by env step `step`; `what` says which
+    (e.g. 'td3/critic_loss is nan (TD3 update)'). The run stops with it as its reason."""
+
+    def __init__(self, step: int, what: str) -> None:
+        super().__init__(step, what)  # both in args: it pickles (Ray) and unpickles as made
+        self.step, self.what = step, what
+
+    def __str__(self) -> str:
+        return f"at step {self.step}: {self.what}"
 
 
-def check_finite(info: dict[str, float], where: str) -> None:
+def check_finite(info: Mapping[str, float], step: int, where: str) -> None:
+    """Raise TrainingDiverged on the first NaN or inf of `info`, the stats of `where` (e.g.
+    'TD3 update', 'evaluation') at env step `step`."""
     for key, value in info.items():
         if not math.isfinite(value):
-            raise TrainingDiverged(f"{key} became {value} at {where}")
+            raise TrainingDiverged(step, f"{key} is {value} ({where})")
 
 
 def _git(*args: str) -> str:
@@ -89,6 +107,14 @@ def _csv(rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
+CHECKPOINT = "checkpoint.pt"
+"""A resumable run's state at its last evaluation (`lwail.checkpoint`), in its folder until the
+run completes."""
+STAGED, OLD = ".new", ".old"
+"""Suffixes of a `--force` rerun's folder beside the old run, and of the old run being swapped
+out."""
+
+
 def read_status(out: Path) -> dict[str, Any] | None:
     try:
         return json.loads((out / "status.json").read_text())
@@ -96,10 +122,62 @@ def read_status(out: Path) -> dict[str, Any] | None:
         return None
 
 
+def run_state(out: Path) -> str | None:
+    """status.json's status, or `interrupted` where it says `running` but no process holds the
+    folder's lock (killed, crashed, its machine lost): the same command resumes such a run.
+    None without a readable status.json."""
+    status = (read_status(out) or {}).get("status")
+    if status == "running" and holder(out) is None:
+        return "interrupted"
+    return status
+
+
+def is_run_folder(out: Path) -> bool:
+    return (out / "config.json").is_file() or (out / "status.json").is_file()
+
+
+def beside(out: Path, suffix: str) -> Path:
+    return out.with_name(out.name + suffix)
+
+
+def _as_json(value: Any) -> Any:
+    """`value` as config.json would read back (tuples as lists, paths as strings)."""
+    return json.loads(json.dumps(value, sort_keys=True, default=str))
+
+
+def _differences(recorded: Any, ours: Any, key: str = "") -> list[str]:
+    """The dotted keys where two JSON values differ, with both values."""
+    if isinstance(recorded, dict) and isinstance(ours, dict):
+        keys = sorted(set(recorded) | set(ours))
+        return [d for k in keys for d in _differences(recorded.get(k), ours.get(k), f"{key}{k}.")]
+    return [] if recorded == ours else [f"{key.rstrip('.')} {recorded!r} -> {ours!r}"]
+
+
+def finish_swap(out: Path) -> None:
+    """Complete a `--force` swap (`Run.finish`) that a crash cut short: the staged run, complete,
+    takes `out`'s place if the old one was already moved aside; the old one is deleted."""
+    old = beside(out, OLD)
+    if not old.is_dir() or holder(old) is not None:  # none, or its swap is under way
+        return
+    staged = beside(out, STAGED)
+    if not out.exists() and (read_status(staged) or {}).get("status") == "complete":
+        os.rename(staged, out)
+    if out.exists():
+        shutil.rmtree(old)
+
+
 class Run:
-    """Owns a run folder. Nothing is written until `start`, so a run whose set-up fails on bad
-    input (a missing dataset, a wrong encoder) leaves no folder behind; `finish` or `fail` end
-    it."""
+    """Owns a run folder. Nothing is written until `begin` (but for completing a `--force` swap
+    that a crash cut short, `finish_swap`), so a run whose set-up fails on bad input (a missing
+    dataset, a wrong encoder) leaves no folder behind; `finish` or `fail` end it.
+
+    One writer per folder: `begin` takes the folder's lock (`lwail.lock`), `finish` and `fail`
+    release it, and a folder in use is refused. A folder whose unfinished run (not `complete`)
+    left a checkpoint resumes from it if the run is the same method and config (`begin` says
+    so) and is refused if not. `force` starts over, in a folder beside the old run
+    (`<out>.new`) that takes the old one's place only when it completes: a failing rerun leaves
+    the old run as it was.
+    """
 
     def __init__(
         self,
@@ -108,18 +186,44 @@ class Run:
         config: dict[str, Any],
         force: bool = False,
         labels: dict[str, Any] | None = None,
+        keep_checkpoint: bool = False,
     ):
         """`labels` (e.g. {"suite": "table5", "row": "PW-DICE"}) are recorded in config.json
-        for the report to group by."""
+        for the report to group by. `keep_checkpoint`: leave checkpoint.pt in the folder when
+        the run completes."""
+        out = Path(out)
+        if out.exists() and not out.is_dir():
+            raise UserError(f"{out} is a file; --out names a run folder")
+        in_use = holder(out)
+        if in_use is not None:
+            raise UserError(
+                f"{out} is in use by {in_use} (one run writes a folder at a time); wait for "
+                "it, or pass another --out"
+            )
+        finish_swap(out)
+        foreign = out.is_dir() and not is_run_folder(out)
+        if foreign and any(not p.name.startswith(".") for p in out.iterdir()):
+            raise UserError(
+                f"{out} is not empty and holds no run (no config.json or status.json); "
+                "pass a new or empty folder as --out"
+            )
         status = read_status(out)
         if status and status.get("status") == "complete" and not force:
             raise UserError(f"{out} already holds a complete run; pass --force or another --out")
-        self.out, self.method, self.config = out, method, config
+        self.target = out
+        """Where the run ends up; `out` is where it writes, `<target>.new` when it replaces
+        another run (`force`)."""
+        self.staged = force and is_run_folder(out)
+        self.out = beside(out, STAGED) if self.staged else out
+        self.method, self.config = method, config
         self.labels = labels or {}
+        self.keep_checkpoint = keep_checkpoint
+        self.lock = FolderLock(out)
         self.started = False
         self.start = time.time()
         self.curve: list[dict[str, Any]] = []
         self.train: list[dict[str, Any]] = []
+        self.resumed_at: list[int] = []
 
     def record_config(self, config: dict[str, Any]) -> None:
         """Replace the config to record, before `begin`: for methods that resolve defaults at
@@ -128,48 +232,124 @@ class Run:
             raise RuntimeError("record_config must come before begin")
         self.config = config
 
-    def begin(self) -> None:
-        """Create the folder, clear a previous attempt's curve, write config and status."""
-        self.out.mkdir(parents=True, exist_ok=True)
-        for stale in ("curve.csv", "train.csv"):
-            (self.out / stale).unlink(missing_ok=True)
-        write_json(
-            self.out / "config.json",
-            {
-                "method": self.method,
-                "labels": self.labels,
-                "config": self.config,
-                "machine": machine(),
-                "commit": git_commit(),
-            },
-        )
+    def begin(self, resumable: bool = False) -> bool:
+        """Take the folder's lock, then resume or start: True if the folder holds a checkpoint of
+        this method and config and the caller can resume from it (`resumable`), which it then
+        loads (`lwail.checkpoint`); else clear a previous attempt's files and write config.json.
+        A checkpoint of another method or config is refused."""
+        self.target.mkdir(parents=True, exist_ok=True)
+        self.lock.acquire()
+        try:
+            if self.staged:
+                shutil.rmtree(self.out, ignore_errors=True)  # an earlier forced attempt's
+                self.out.mkdir()
+            resuming = self._check_checkpoint() and resumable
+        except BaseException:
+            self.lock.release()
+            raise
+        if not resuming:
+            for stale in ("curve.csv", "train.csv", CHECKPOINT):
+                (self.out / stale).unlink(missing_ok=True)
+            write_json(
+                self.out / "config.json",
+                {
+                    "method": self.method,
+                    "labels": self.labels,
+                    "config": self.config,
+                    "machine": machine(),
+                    "commit": git_commit(),
+                },
+            )
         self.started = True
         self.start = time.time()
         self._status("running")
+        return resuming
+
+    def _check_checkpoint(self) -> bool:
+        """Whether the folder holds a checkpoint; a UserError if it is another run's."""
+        if not (self.out / CHECKPOINT).is_file():
+            return False
+        try:
+            recorded = json.loads((self.out / "config.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            recorded = {}
+        ours = _as_json({"method": self.method, "config": self.config})
+        theirs = {"method": recorded.get("method"), "config": recorded.get("config")}
+        differences = _differences(theirs, ours)
+        if differences:
+            raise UserError(
+                f"{self.out} holds an unfinished run of another config "
+                f"({'; '.join(differences[:3])}); pass --force to start over, or another --out"
+            )
+        return True
 
     @property
     def wall_time(self) -> float:
         return time.time() - self.start
 
     def _status(self, status: str, **extra: Any) -> None:
+        resumed = {"resumed_at_steps": self.resumed_at} if self.resumed_at else {}
         write_json(
             self.out / "status.json",
-            {"status": status, "wall_time_s": round(self.wall_time, 1), **extra},
+            {
+                "status": status,
+                "wall_time_s": round(self.wall_time, 1),
+                "pid": os.getpid(),
+                "host": platform.node(),
+                "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                **resumed,
+                **extra,
+            },
         )
 
     def log_eval(self, row: dict[str, Any]) -> None:
+        """An evaluation's row into curve.csv; status.json's heartbeat with it."""
         self.curve.append({**row, "wall_time_s": round(self.wall_time, 1)})
         write_text(self.out / "curve.csv", _csv(self.curve))
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
+        self._status("running")
 
     def log_train(self, row: dict[str, Any]) -> None:
         self.train.append(row)
 
+    def state_dict(self) -> dict[str, Any]:
+        """What a checkpoint keeps of the run: its curve and train rows, its wall time."""
+        return {"curve": list(self.curve), "train": list(self.train), "wall_time": self.wall_time}
+
+    def load_state_dict(self, state: dict[str, Any], step: int) -> None:
+        """Go on from a checkpoint taken at `step`: its rows (the files rewritten to them) and
+        its wall time."""
+        self.curve, self.train = list(state["curve"]), list(state["train"])
+        self.start = time.time() - state["wall_time"]
+        self.resumed_at.append(step)
+        write_text(self.out / "curve.csv", _csv(self.curve))
+        if self.train:
+            write_text(self.out / "train.csv", _csv(self.train))
+        else:
+            (self.out / "train.csv").unlink(missing_ok=True)
+        self._status("running")
+
     def finish(self, **summary: Any) -> None:
+        """Mark the run complete, drop its checkpoint (unless kept), put a forced rerun in the
+        old run's place, release the folder."""
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
         self._status("complete", **summary)
+        if not self.keep_checkpoint:
+            (self.out / CHECKPOINT).unlink(missing_ok=True)
+        if self.staged:
+            self._swap_in()
+        self.release()
+
+    def _swap_in(self) -> None:
+        """Two renames put the complete staged run where the old one was; the old one goes
+        last. A crash between them is completed by the next Run on the folder (`finish_swap`)."""
+        old = beside(self.target, OLD)
+        os.rename(self.target, old)
+        os.rename(self.out, self.target)
+        shutil.rmtree(old)
+        self.out, self.staged = self.target, False
 
     def fail(self, reason: str) -> None:
         if not self.started:
@@ -177,6 +357,11 @@ class Run:
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
         self._status("failed", reason=reason)
+        self.release()
+
+    def release(self) -> None:
+        """Let other processes have the folder (also when the process ends)."""
+        self.lock.release()
 
 
 TRAIN_LOG_EVERY = 1000
@@ -209,12 +394,26 @@ class TrainStats:
     def episode(self, episode_return: float) -> None:
         self.episode_returns.append(episode_return)
 
+    def state_dict(self) -> dict[str, Any]:
+        """The stats gathered since the last row (for checkpoints)."""
+        means = {key: list(values) for key, values in self.means.items()}
+        return {"means": means, "episode_returns": list(self.episode_returns)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.means = defaultdict(list, {k: list(v) for k, v in state["means"].items()})
+        self.episode_returns = list(state["episode_returns"])
+
+    def check(self, step: int) -> None:
+        """Check the stats gathered since the last row now, before a row is due: a loop may see
+        a diverged update sooner (its policy acts with NaN), and this names the loss."""
+        check_finite({key: mean(values) for key, values in self.means.items()}, step, self.what)
+
     def step(self, step: int) -> None:
         """After env step `step`: write the row if one is due."""
         if step % self.every or not self.means:
             return
         row = {key: mean(values) for key, values in self.means.items()}
-        check_finite(row, f"{self.what} before step {step}")
+        check_finite(row, step, self.what)
         if self.episode_returns:
             row["train/episode_return"] = float(np.mean(self.episode_returns))
         self.run.log_train({"step": step, **row})

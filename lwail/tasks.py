@@ -7,14 +7,34 @@ tasks; D4RL's data came from -v2, so observation sizes differ for Ant (105 here,
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 
 from lwail.errors import choose
+
+SETTOTALMASS = "compiler attribute 'settotalmass' is deprecated"
+
+
+def _drop_settotalmass_warning() -> None:
+    """gymnasium's own half_cheetah.xml sets `settotalmass`, which MuJoCo flags as deprecated
+    each time it loads the model. We keep gymnasium's model bit for bit (an equivalent one
+    without the attribute rounds masses differently), so that one message is dropped; every
+    other MuJoCo warning still prints as MuJoCo prints it."""
+
+    def warn(message: str) -> None:
+        if not message.startswith(SETTOTALMASS):
+            print(f"WARNING: {message}", file=sys.stderr)
+
+    mujoco.set_mju_user_warning(warn)
+
+
+_drop_settotalmass_warning()
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,20 @@ import torch
 from torch import Tensor, nn
 
 from lwail import backprop
-from lwail.errors import UserError
+from lwail.errors import UserError, first_line
 from lwail.io import write_with
 from lwail.nets import mlp
 
 ACTOR_KIND = "lwail-td3-actor"
+STATE_MODULES = (
+    "actor",
+    "critic",
+    "actor_target",
+    "critic_target",
+    "actor_optimizer",
+    "critic_optimizer",
+)
+"""What TD3's `state_dict` holds besides its counter and generator."""
 
 
 @dataclass(frozen=True)
@@ -323,15 +332,21 @@ class TD3(TD3Update):
         return self.gradient_steps(batch, noise)
 
     def state_dict(self) -> dict[str, Any]:
+        """Networks, targets, optimizers, the update counter and the generator's state."""
         return {
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(),
-            "critic_target": self.critic_target.state_dict(),
-            "actor_optimizer": self.actor_optimizer.state_dict(),
-            "critic_optimizer": self.critic_optimizer.state_dict(),
+            **{name: getattr(self, name).state_dict() for name in STATE_MODULES},
             "updates": self.updates,
+            "generator": None if self.generator is None else self.generator.get_state(),
         }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore `state_dict`'s state in place: the update's layers are views of these
+        parameters, so they stay bound."""
+        for name in STATE_MODULES:
+            getattr(self, name).load_state_dict(state[name])
+        self.updates = state["updates"]
+        if self.generator is not None:
+            self.generator.set_state(state["generator"])
 
 
 def save_actor(actor: Actor, path: str | os.PathLike[str], metadata: dict[str, Any]) -> None:
@@ -354,7 +369,7 @@ def load_actor(path: str | os.PathLike[str]) -> tuple[Actor, dict[str, Any]]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # corrupt or foreign file
-        raise UserError(f"cannot read policy {path}: {type(exc).__name__}: {exc}") from None
+        raise UserError(f"cannot read policy {path}: {first_line(exc)}") from None
     if not isinstance(payload, dict) or payload.get("kind") != ACTOR_KIND:
         raise UserError(f"{path} is not an lwail TD3 actor (saved by `lwail expert train`)")
     actor = Actor(

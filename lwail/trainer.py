@@ -9,6 +9,9 @@ The loop runs K seeds in lockstep: K = 1 for a plain run (`train_off_policy`), o
 one process (`train_off_policy_seeds`, `lwail train --seeds`), each with its own env, noise,
 buffer, reward source and run folder: their buffers one tensor (`lwail.buffer.SeedBuffers`),
 their TD3 updates stacked into one (`lwail.stacked`).
+
+A plain run saves a checkpoint after every evaluation and resumes from it when its folder
+holds one (`lwail.checkpoint`); batched seeds do neither.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 import torch
 
 from lwail.buffer import ReplayBuffer, SeedBuffers, to_device
+from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import COMPILE_MIN_UPDATES, OffPolicyConfig
 from lwail.evaluation import evaluate
 from lwail.profiling import Stopwatch
@@ -57,6 +61,9 @@ def train_off_policy(
     replaces the reward by its own and keeps the true one in `info[TRUE_REWARD]`, which the
     logged training episode returns then count. `on_evaluation(step, stats, agent)` runs after
     each evaluation (the expert trainer keeps its best actor with it).
+
+    The run saves its whole state after every evaluation (`<out>/checkpoint.pt`), and goes on
+    from there if its folder holds a checkpoint of the same method and config (`Run.begin`).
     """
     agent = make_agent(config)
     hook = (
@@ -64,7 +71,9 @@ def train_off_policy(
     )
     single = SingleAgent(agent)
     with matmul_precision(config.matmul_precision):
-        train_seeds([config], [reward], [run], single, progress, watch, env_wrapper, hook)
+        train_seeds(
+            [config], [reward], [run], single, progress, watch, env_wrapper, hook, checkpoints=agent
+        )
     return agent
 
 
@@ -78,7 +87,10 @@ def train_off_policy_seeds(
     """Train the K seeds of `configs` (alike but for the seed) in one process: each seed has
     its own env, exploration noise, replay buffer, reward source and run folder, and their TD3
     updates run as one stacked update (`lwail.stacked`). Seed k follows the same random streams
-    as a separate run of `configs[k]`, so its results are that run's up to float rounding."""
+    as a separate run of `configs[k]`, so its results are that run's up to float rounding.
+
+    No checkpoints: an interrupted batch starts over, and a seed's folder holding a plain run's
+    checkpoint of the same config starts over too, the checkpoint deleted."""
     first = dataclasses.replace(configs[0], seed=0)
     if any(dataclasses.replace(c, seed=0) != first for c in configs):
         raise ValueError("batched seeds must share every config field but the seed")
@@ -206,8 +218,11 @@ def train_seeds(
     watch: Stopwatch | None = None,
     env_wrapper: Callable[[gym.Env], gym.Env] | None = None,
     on_evaluation: Callable[[int, int, dict[str, float]], None] | None = None,
+    checkpoints: TD3 | None = None,
 ) -> None:
-    """The loop of Algorithm 1 over K seeds in lockstep (K = 1 for a plain run)."""
+    """The loop of Algorithm 1 over K seeds in lockstep (K = 1 for a plain run). `checkpoints`:
+    a plain run's TD3, whose run then saves a checkpoint after every evaluation and resumes from
+    one (`save_seed`, `resume_seed`)."""
     watch = watch or Stopwatch()
     config = configs[0]
     task = get_task(config.task)
@@ -245,20 +260,23 @@ def train_seeds(
             seed=seed.config.seed + 100,
             scorer=lambda o, n: seed.reward.evaluation_stats(o.to(device), n.to(device)),
         )
-        check_finite(stats, f"evaluation at step {step}")
+        check_finite(stats, step, "evaluation")
         seed.run.log_eval({"step": step, **stats})
         if on_evaluation is not None:
             on_evaluation(k, step, stats)
         return stats
 
-    for seed in seeds:
-        seed.run.begin()
-    last = [evaluation(k, 0) for k in range(len(seeds))]
-    for seed in seeds:
-        seed.obs, _ = seed.env.reset(seed=seed.config.seed)
+    resuming = [seed.run.begin(resumable=checkpoints is not None) for seed in seeds]
+    if checkpoints is not None and resuming[0]:
+        done, stats = resume_seed(seeds[0], checkpoints)
+        last = [stats]
+    else:
+        done, last = 0, [evaluation(k, 0) for k in range(len(seeds))]
+        for seed in seeds:
+            seed.obs, _ = seed.env.reset(seed=seed.config.seed)
     label = f"s{config.seed}" if len(seeds) == 1 else f"seeds {configs[0].seed}-{configs[-1].seed}"
-    bar = Progress(config.total_steps, f"{task.name} {label}", progress)
-    for step in range(1, config.total_steps + 1):
+    bar = Progress(config.total_steps, f"{task.name} {label}", progress, done=done)
+    for step in range(done + 1, config.total_steps + 1):
         watch.step(step)
         actions = choose_actions(seeds, step, agents, device, max_action, watch)
         collect(seeds, buffers, sources, step, actions, eager, watch)
@@ -279,6 +297,8 @@ def train_seeds(
 
         if step % config.eval_every == 0 or step == config.total_steps:
             last = [evaluation(k, step) for k in range(len(seeds))]
+            if checkpoints is not None:
+                save_seed(seeds[0], checkpoints, step, last[0])
             bar.evaluated(step, mean_stats(last))
         elif step % 100 == 0:
             bar.advance_to(step)
@@ -292,6 +312,36 @@ def train_seeds(
             final_normalized_score=stats["normalized_score"],
             steps=config.total_steps,
         )
+
+
+def save_seed(seed: Seed, agent: TD3, step: int, stats: dict[str, float]) -> None:
+    """A plain run's checkpoint after its evaluation at `step`, whose `stats` it will end with
+    if no evaluation follows."""
+    save_checkpoint(
+        seed.run,
+        step,
+        seed.stats_log,
+        {
+            "evaluation": stats,
+            "agent": agent.state_dict(),
+            "buffer": seed.buffer.state_dict(),
+            "reward": seed.reward.checkpoint(seed.buffer),
+            "rng": seed.rng.bit_generator.state,
+            "env": env_state(seed.env, seed.obs, seed.episode_return),  # type: ignore[arg-type]
+        },
+    )
+
+
+def resume_seed(seed: Seed, agent: TD3) -> tuple[int, dict[str, float]]:
+    """Restore a plain run from its folder's checkpoint: the step it was taken at, and that
+    step's evaluation stats."""
+    state = load_checkpoint(seed.run, seed.stats_log)
+    agent.load_state_dict(state["agent"])
+    seed.buffer.load_state_dict(state["buffer"])
+    seed.reward.restore(state["reward"], seed.buffer)
+    seed.rng.bit_generator.state = state["rng"]
+    seed.obs, seed.episode_return = restore_env(seed.env, state["env"], seed.config.seed)
+    return state["step"], state["evaluation"]
 
 
 def choose_actions(
@@ -311,6 +361,10 @@ def choose_actions(
     with watch("act"):
         obs = np.stack([seed.obs for seed in seeds])  # type: ignore[arg-type]
         greedy = agents.act_each(to_device(obs, device)).cpu().numpy()
+        if not np.isfinite(greedy).all():  # an update diverged: name its loss, not the env
+            for seed in seeds:
+                seed.stats_log.check(step)
+            raise TrainingDiverged(step, "the TD3 actor's action is nan (TD3 update)")
         scale = seeds[0].config.td3.exploration_noise * max_action
         return [
             np.clip(action + seed.rng.normal(0.0, scale, len(low)), low, high).astype(np.float32)
@@ -334,7 +388,7 @@ def collect(
     next_obs = np.stack([outcome[0] for outcome in outcomes])
     env_rewards = np.array([outcome[1] for outcome in outcomes], dtype=np.float64)
     if not (np.all(np.isfinite(next_obs)) and np.all(np.isfinite(env_rewards))):
-        raise TrainingDiverged(f"the env returned a non-finite observation at step {step}")
+        raise TrainingDiverged(step, "the env returned a non-finite observation or reward")
     index = buffers.position
     obs_t, next_obs_t = buffers.add(
         np.stack([seed.obs for seed in seeds]),  # type: ignore[misc]
@@ -364,7 +418,7 @@ def update_reward(seed: Seed, step: int, eager: bool, watch: Stopwatch) -> None:
     with watch("critic"):
         update_info = seed.reward.after_step(step, seed.buffer)
     if update_info:
-        check_finite(update_info, f"critic update at step {step}")
+        check_finite(update_info, step, "critic update")
         seed.run.log_train({"step": step, **update_info})
         if eager:
             with watch("relabel"):

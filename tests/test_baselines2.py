@@ -1,6 +1,7 @@
-"""PWIL, WDAIL and IQ-Learn, written here from their papers and releases: PWIL's coupling, the
-WDAIL critic, IQ-Learn's loss by hand, the trainer's env-wrapper hook, and smoke runs of every
-method (and its ICVF variant) on real Hopper."""
+"""PWIL, WDAIL and IQ-Learn, written here from their papers and releases: PWIL's coupling (on
+states and on state-action pairs) and its expert-mixed replay, the WDAIL critic, IQ-Learn's loss
+by hand, the trainer's env-wrapper hook, and smoke runs of every method (and its variants) on
+real Hopper."""
 
 from __future__ import annotations
 
@@ -19,7 +20,15 @@ from torch import nn
 
 from baselines.common import draw_indices, make_ppo, make_venv
 from baselines.iqlearn import SquashedGaussianActor, iq_loss, resolve
-from baselines.pwil import PWILRewarder, PWILRewardWrapper
+from baselines.pwil import (
+    MixedReplay,
+    PWILConfig,
+    PWILRewarder,
+    PWILRewardWrapper,
+    PWILTD3Config,
+    make_rewarder,
+)
+from baselines.sac import SAC
 from baselines.wdail import (
     CriticOnRollout,
     DeferredRewardVecEnv,
@@ -30,11 +39,12 @@ from baselines.wdail import (
 )
 from lwail.buffer import ReplayBuffer
 from lwail.config import OffPolicyConfig
-from lwail.data.demos import expert_demonstrations
+from lwail.data.demos import Demonstrations, expert_demonstrations
 from lwail.methods import get_method, run_method
 from lwail.rewards import EnvReward
 from lwail.runs import Run
 from lwail.tasks import get_task
+from lwail.td3 import Batch
 from lwail.trainer import TRUE_REWARD, train_off_policy
 
 CURVE_COLUMNS = {
@@ -118,6 +128,90 @@ def test_pwil_wrapper_replaces_the_reward_keeps_the_true_one_and_resets():
             assert reward == pytest.approx(expected)
             assert info[TRUE_REWARD] == pytest.approx(true_reward)
             np.testing.assert_allclose(obs, plain_obs)
+
+
+def test_pwil_state_action_atoms_couple_the_actions_too():
+    task = get_task("hopper")
+    rng = np.random.default_rng(0)
+    demos = Demonstrations(
+        observations=rng.normal(0, 1, (60, 11)).astype(np.float32),
+        next_observations=rng.normal(0, 1, (60, 11)).astype(np.float32),
+        actions=rng.uniform(-1, 1, (60, 3)).astype(np.float32),
+    )
+    pairs = make_rewarder(demos, task, PWILConfig())  # the paper's default: (s, a) atoms
+    states = make_rewarder(demos, task, PWILTD3Config())
+    assert pairs.atoms.shape == (60, 14) and states.atoms.shape == (60, 11)
+    expert = np.concatenate([demos.observations, demos.actions], axis=1)
+    np.testing.assert_allclose(episode_rewards(pairs, expert), 5.0, atol=1e-12)
+    # the expert's states with other actions: state atoms cannot tell, state-action atoms can
+    other = np.concatenate([demos.observations, -demos.actions], axis=1)
+    assert max(episode_rewards(pairs, other)) < 5.0
+    np.testing.assert_allclose(episode_rewards(states, demos.observations), 5.0, atol=1e-12)
+
+    env = PWILRewardWrapper(gym.make("Hopper-v5"), pairs, use_actions=True)
+    reference = make_rewarder(demos, task, PWILConfig())
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        action = rng.uniform(-1, 1, 3).astype(np.float32)
+        expected = reference.reward(np.concatenate([obs, action]))  # s_t with the a_t taken in it
+        obs, reward, *_ = env.step(action)
+        assert reward == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("fraction, expert_rows", [(0.5, 32), (0.25, 16), (0.0, 0)])
+def test_pwil_batches_mix_expert_transitions_in_the_configured_fraction(fraction, expert_rows):
+    buffer = ReplayBuffer(11, 3, 500, "cpu")
+    rng = np.random.default_rng(0)
+    for i in range(500):  # agent transitions: obs[0] = -1 - i, reward 0.5, some terminal
+        obs = np.r_[-1.0 - i, np.zeros(10)]
+        buffer.add(obs, rng.uniform(-1, 1, 3), 0.5, obs + 1.0, i % 7 == 0)
+    demos = Demonstrations(  # expert transitions: obs[0] = j >= 0
+        observations=np.c_[np.arange(100.0), np.ones((100, 10))].astype(np.float32),
+        next_observations=np.c_[np.arange(100.0) + 0.5, np.ones((100, 10))].astype(np.float32),
+        actions=rng.uniform(-1, 1, (100, 3)).astype(np.float32),
+    )
+    replay = MixedReplay(buffer, demos, expert_reward=5.0, expert_fraction=fraction)
+    batch = replay.sample(64, torch.Generator().manual_seed(0))
+    assert batch.obs.shape == (64, 11) and batch.rewards.shape == batch.terminated.shape == (64,)
+    from_expert = batch.obs[:, 0] >= 0
+    assert from_expert.sum() == expert_rows == replay.expert_rows(64)
+    assert not from_expert[: 64 - expert_rows].any()  # the agent's rows first
+    expert = batch.obs[from_expert, 0].long()
+    assert len(set(expert.tolist())) == expert_rows  # drawn without replacement
+    torch.testing.assert_close(batch.actions[from_expert], torch.from_numpy(demos.actions)[expert])
+    torch.testing.assert_close(batch.next_obs[from_expert, 0], expert.float() + 0.5)
+    assert (batch.rewards[from_expert] == 5.0).all() and (batch.terminated[from_expert] == 0).all()
+    assert (batch.rewards[~from_expert] == 0.5).all()
+
+
+def test_pwil_sac_critics_learn_a_one_step_return_and_the_temperature_follows_entropy():
+    torch.manual_seed(0)
+    generator = torch.Generator().manual_seed(0)
+    agent = SAC(
+        obs_dim=4,
+        act_dim=2,
+        max_action=1.0,
+        hidden=(32, 32),
+        actor_lr=3e-4,
+        critic_lr=1e-3,
+        temperature_lr=1e-2,
+        initial_temperature=1.0,
+        target_entropy=-10.0,  # far below the policy's: the temperature must fall
+        gamma=0.99,
+        tau=0.005,
+        log_std_bounds=(-5.0, 2.0),
+        device="cpu",
+        generator=generator,
+    )
+    obs = torch.randn(64, 4, generator=generator)
+    actions = torch.rand(64, 2, generator=generator) * 2 - 1
+    batch = Batch(obs, actions, obs[:, 0], obs, torch.ones(64))  # terminal: Q's target is r
+    first = agent.update(batch)
+    for _ in range(300):
+        last = agent.update(batch)
+    assert last["sac/critic_loss"] < 0.1 * first["sac/critic_loss"]
+    assert last["sac/temperature"] < 0.5 * first["sac/temperature"]
+    assert agent.act(obs[0]).shape == (1, 2) and agent.deterministic(obs).abs().max() < 1.0
 
 
 def test_trainer_wraps_only_the_training_env_and_logs_true_returns(tmp_path):
@@ -308,7 +402,9 @@ SMALLER = {"td3.batch_size": 64, "hidden": (64, 64)}
 shared 2-core machine (a scale never changes them)."""
 
 
-@pytest.mark.parametrize("name", ["pwil", "wdail", "iqlearn", "wdail-icvf", "iqlearn-icvf"])
+@pytest.mark.parametrize(
+    "name", ["pwil", "pwil-td3-states", "wdail", "iqlearn", "wdail-icvf", "iqlearn-icvf"]
+)
 def test_smoke_run_writes_a_complete_curve(tmp_path, hopper_expert, name):
     method = get_method(name)
     config = method.config("smoke", task="hopper", **SMALLER)
@@ -323,8 +419,13 @@ def test_smoke_run_writes_a_complete_curve(tmp_path, hopper_expert, name):
     assert saved["scale"] == "smoke"
     train = pd.read_csv(out / "train.csv")
     assert train["step"].between(1, 1500).all()
-    if name == "pwil":
+    if name == "pwil":  # the paper's setting: SAC, (s, a) atoms, expert rows in its batches
+        assert train["train/reward"].between(0, 5).all() and "sac/critic_loss" in train
+        assert saved["atoms"] == "state-action" and saved["expert_fraction"] == 0.5
+        assert saved["target_entropy"] == -3.0  # -|A|, resolved for hopper
+    elif name == "pwil-td3-states":
         assert train["train/reward"].between(0, 5).all() and "td3/critic_loss" in train
+        assert saved["atoms"] == "state"
     elif name.startswith("wdail"):
         assert train["critic/updates"].max() == 6  # one per 250-step rollout
         assert "critic/gradient_penalty" in train and "train/value_loss" in train

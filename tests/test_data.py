@@ -181,6 +181,12 @@ def test_a_dataset_missing_a_key_is_refused(random_episodes, root):
     path = save("lwail/hopper/x-v0", random_episodes)
     with h5py.File(path / "data" / "main_data.hdf5", "a") as f:
         del f["episode_0/actions"]
+    with pytest.raises(UserError, match="does not match its checksum"):
+        load_episodes("lwail/hopper/x-v0", HOPPER)
+    # a dataset without checksums (made elsewhere) is refused when it is read
+    storage = minari.load_dataset("lwail/hopper/x-v0").storage
+    lwail_meta = {k: v for k, v in storage.metadata["lwail"].items() if k != "checksums"}
+    storage.update_metadata({"lwail": lwail_meta})
     with pytest.raises(UserError, match=r"missing key.*actions"):
         load_episodes("lwail/hopper/x-v0", HOPPER)
 
@@ -194,8 +200,11 @@ def test_unknown_ids_say_what_exists_and_how_to_make_data(random_episodes, monke
         raise ConnectionError("no network")
 
     monkeypatch.setattr(store.minari, "download_dataset", offline)
-    with pytest.raises(UserError, match=r"no network.*lwail data expert hopper --policy"):
+    # A run never downloads: it names the command that does, and how to author one instead.
+    with pytest.raises(UserError, match=r"lwail data download.*lwail data expert hopper --policy"):
         load_episodes("mujoco/hopper/expert-v0", HOPPER)
+    with pytest.raises(UserError, match=r"could not be downloaded \(no network\)"):
+        store.download("mujoco/hopper/expert-v0")
     with pytest.raises(UserError, match="malformed dataset id"):
         save("not an id!", random_episodes)
 
@@ -430,3 +439,13 @@ def test_cli_expert_prints_each_return_and_the_mean(sb3_zip, capsys):
     assert "episode 0: return" in out and "episode 1: return" in out
     assert "mean return" in out and "normalized" in out and "lwail/hopper/cli-v0" in out
     assert store.dataset_metadata("lwail/hopper/cli-v0")["lwail"]["deterministic"] is False
+
+
+def test_a_missing_remote_dataset_is_one_line_naming_the_download(tmp_path, capsys):
+    from lwail.cli import main
+
+    out = tmp_path / "run"
+    code = main(["train", "bc", "--task", "walker2d", "--scale", "smoke", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and not out.exists() and err.count("\n") == 0
+    assert "`lwail data download mujoco/walker2d/expert-v0`" in err

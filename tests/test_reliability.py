@@ -9,10 +9,11 @@ import stat
 import pytest
 
 from lwail.config import OffPolicyConfig, scaled
+from lwail.errors import RunFailed
 from lwail.io import atomic_path, write_json
 from lwail.methods import Method, run_method
 from lwail.rewards import EnvReward
-from lwail.runs import TrainingDiverged, read_status
+from lwail.runs import read_status
 from lwail.trainer import train_off_policy
 
 
@@ -31,11 +32,11 @@ def test_a_nan_loss_stops_the_run_and_records_why(tmp_path):
         "test method",
     )
     config = scaled(OffPolicyConfig(), "smoke")
-    with pytest.raises(TrainingDiverged):
+    with pytest.raises(RunFailed, match=r"; status failed; log at .*error\.log"):
         run_method(method, config, tmp_path / "run", progress=False)
     status = read_status(tmp_path / "run")
     assert status["status"] == "failed"
-    assert "critic/loss became nan at critic update at step 300" in status["reason"]
+    assert status["reason"] == "run diverged at step 300: critic/loss is nan (critic update)"
     assert (tmp_path / "run" / "curve.csv").read_text().startswith("step,")
 
 

@@ -214,11 +214,11 @@ def ray_address(private_data_home):
 
 @pytest.mark.slow
 def test_a_grid_on_ray_where_one_trial_raises(tmp_path, ray_address):
-    # policy_delay = 0 passes config validation and raises ZeroDivisionError at the first
-    # TD3 update: a trial that crashes mid-run.
+    # a critic learning rate of 1e30 passes config validation and diverges two TD3 updates
+    # in: a trial that fails mid-run.
     rows = [
         ("TD3", "td3", QUICK_TD3),
-        ("Broken", "td3", QUICK_TD3.replace("}", ", td3.policy_delay = 0 }")),
+        ("Broken", "td3", QUICK_TD3.replace("}", ", td3.critic_lr = 1e30 }")),
     ]
     trials = trials_of(write_suite(tmp_path, "ray", rows, seeds="0"), tmp_path / "res")
     stream = io.StringIO()
@@ -227,7 +227,7 @@ def test_a_grid_on_ray_where_one_trial_raises(tmp_path, ray_address):
     )
     assert summary["counts"]["complete"] == 1 and summary["counts"]["failed"] == 1
     assert summary["failed"][0]["trial"] == "ray/smoke/broken/hopper/seed0"
-    assert "ZeroDivisionError" in summary["failed"][0]["reason"]
+    assert "run diverged at step 502" in summary["failed"][0]["reason"]
     assert "retrying ray/smoke/broken/hopper/seed0" in stream.getvalue()
     done = tmp_path / "res/ray/smoke/td3/hopper/seed0"
     assert pd.read_csv(done / "curve.csv")["step"].tolist() == [0, 300, 600]

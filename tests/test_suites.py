@@ -196,7 +196,8 @@ def test_bad_options_are_refused_when_the_grid_is_planned(tmp_path):
 
 
 def test_unknown_suites_and_files(tmp_path):
-    with pytest.raises(UserError, match="unknown suite 'table99'; valid: demo, evidence, figure8, figure9"):
+    valid = "valid: demo, evidence, figure8, figure9"
+    with pytest.raises(UserError, match=f"unknown suite 'table99'; {valid}"):
         load_suite("table99")
     with pytest.raises(UserError, match="cannot read suite file"):
         load_suite(str(tmp_path / "none.toml"))

@@ -50,3 +50,9 @@ def test_short_torso_model_is_cached_and_halves_the_torso(tmp_path, monkeypatch)
         assert short.body(leg).pos[0] == pytest.approx(normal.body(leg).pos[0] / 2)
     assert short.geom("head").pos[0] == pytest.approx(normal.geom("head").pos[0] - 0.25)
     assert np.array_equal(short.body("bshin").pos, normal.body("bshin").pos)
+
+
+def test_halfcheetah_loads_without_mujocos_settotalmass_warning(capfd):
+    for name in ("halfcheetah", "halfcheetah-mismatch"):
+        get_task(name).make_env().reset(seed=0)
+    assert "settotalmass" not in capfd.readouterr().err

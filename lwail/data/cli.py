@@ -1,4 +1,4 @@
-"""`lwail data ...`: make, import and list datasets (registered into the main CLI)."""
+"""`lwail data ...`: make, import, list and verify datasets (registered into the main CLI)."""
 
 from __future__ import annotations
 
@@ -10,13 +10,20 @@ import numpy as np
 from lwail.data.experts import record_expert
 from lwail.data.importers import import_file
 from lwail.data.random import D4RL_SIZE, random_dataset
-from lwail.data.store import dataset_metadata, datasets_root, local_dataset_ids
+from lwail.data.store import (
+    dataset_metadata,
+    datasets_root,
+    download,
+    local_dataset_ids,
+    verify_local,
+)
+from lwail.errors import UserError
 from lwail.tasks import TASKS, get_task
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `data` command group; each leaf sets `func(args) -> int`."""
-    data = subparsers.add_parser("data", help="make, import and list datasets")
+    data = subparsers.add_parser("data", help="make, import, list and verify datasets")
     commands = data.add_subparsers(dest="data_command", required=True, metavar="COMMAND")
     tasks = ", ".join(TASKS)
 
@@ -65,8 +72,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     p.set_defaults(func=_import)
 
+    p = commands.add_parser("download", help="fetch a Minari remote dataset (needs the network)")
+    p.add_argument("dataset_id", metavar="ID", help="e.g. mujoco/hopper/expert-v0")
+    p.set_defaults(func=_download)
+
     p = commands.add_parser("list", help="local datasets with their sizes and how they were made")
     p.set_defaults(func=_list)
+
+    p = commands.add_parser(
+        "verify", help="check datasets against the checksums written when they were made"
+    )
+    p.add_argument("dataset_id", nargs="?", metavar="ID", help="one dataset (default: all local)")
+    p.set_defaults(func=_verify)
+
+
+def _download(args: argparse.Namespace) -> int:
+    download(args.dataset_id)
+    print(f"downloaded {args.dataset_id}")
+    return 0
 
 
 def _random(args: argparse.Namespace) -> int:
@@ -126,4 +149,26 @@ def _list(args: argparse.Namespace) -> int:
         print(f"no datasets under {datasets_root()}")
     for dataset_id in ids:
         print(f"{dataset_id}: {_summary(dataset_id)}")
+    return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    local = local_dataset_ids()
+    if args.dataset_id is not None and args.dataset_id not in local:
+        known = ", ".join(local) or "none"
+        raise UserError(f"unknown dataset {args.dataset_id}; local datasets: {known}")
+    ids = [args.dataset_id] if args.dataset_id else local
+    if not ids:
+        print(f"no datasets under {datasets_root()}")
+    failed = []
+    for dataset_id in ids:
+        try:
+            checked = verify_local(dataset_id)
+        except UserError as exc:
+            print(exc)
+            failed.append(dataset_id)
+            continue
+        print(f"{dataset_id}: {'ok' if checked else 'no checksum (not made by this lwail)'}")
+    if failed:
+        raise UserError(f"{len(failed)} of {len(ids)} datasets failed: {', '.join(failed)}")
     return 0

@@ -55,6 +55,11 @@ def subsample(episode: Episode, factor: int, rng: np.random.Generator) -> np.nda
     offset in [0, factor) (Table 6 uses 10). factor 1 keeps every step."""
     if factor < 1:
         raise UserError(f"subsampling factor must be at least 1, got {factor}")
+    if factor > len(episode):  # the random offset could fall past its end: no pair, or one
+        raise UserError(
+            f"subsample {factor} is longer than a {len(episode)}-step expert trajectory, whose "
+            f"pairs it would drop; use at most {len(episode)}"
+        )
     offset = int(rng.integers(factor)) if factor > 1 else 0
     return np.arange(offset, len(episode), factor)
 

@@ -19,6 +19,11 @@ from lwail.tasks import Task
 
 REQUIRED = ("observations", "actions", "next_observations", "rewards", "terminals")
 OPTIONAL = ("timeouts",)
+PER_STEP = ("rewards", "terminals", "timeouts")
+"""The arrays holding one value per transition: shape (N,)."""
+ACTION_TOLERANCE = 1e-3
+"""How far, as a fraction of an action dimension's range, an imported action may lie outside
+the task's action space (float rounding); beyond it the file was recorded for other bounds."""
 
 
 def read_arrays(path: Path) -> dict[str, np.ndarray]:
@@ -66,8 +71,19 @@ def split_episodes(arrays: dict[str, np.ndarray], task: Task, source: str) -> li
     for key in REQUIRED + OPTIONAL:
         if key in arrays and len(arrays[key]) != n:
             raise UserError(f"{source}: {key} has {len(arrays[key])} rows, observations {n}")
-    terminals = arrays["terminals"].astype(bool).reshape(n)
-    timeouts = arrays.get("timeouts", np.zeros(n)).astype(bool).reshape(n)
+    for key in PER_STEP:
+        if key in arrays and arrays[key].ndim != 1:
+            raise UserError(
+                f"{source}: {key} have shape {arrays[key].shape}, expected ({n},): one per "
+                "transition"
+            )
+    for key, values in arrays.items():
+        bad = ~np.isfinite(values.astype(np.float64))
+        if bad.any():
+            raise UserError(f"{source}: {int(bad.sum())} NaN/inf values in {key}")
+    check_actions(arrays["actions"], task, source)
+    terminals = arrays["terminals"].astype(bool)
+    timeouts = arrays.get("timeouts", np.zeros(n)).astype(bool)
     jumps = np.zeros(n, dtype=bool)
     jumps[:-1] = np.any(next_obs[:-1] != obs[1:], axis=1)
     ends = terminals | timeouts | jumps
@@ -82,13 +98,30 @@ def split_episodes(arrays: dict[str, np.ndarray], task: Task, source: str) -> li
             make_episode(
                 np.concatenate([obs[sl], next_obs[end : end + 1]]),
                 arrays["actions"][sl],
-                arrays["rewards"][sl].reshape(steps),
+                arrays["rewards"][sl],
                 terminals[sl] & last,  # a terminal mid-episode cannot be: it ends the episode
                 last & ~terminals[end],
             )
         )
         start = end + 1
     return episodes
+
+
+def check_actions(actions: np.ndarray, task: Task, source: str) -> None:
+    """Refuse actions outside the task's action space by more than ACTION_TOLERANCE of its
+    range: data recorded for other bounds (or another task) would teach the wrong actions."""
+    env = task.make_env()
+    low, high = env.action_space.low, env.action_space.high
+    env.close()
+    slack = ACTION_TOLERANCE * (high - low)
+    outside = (actions < low - slack) | (actions > high + slack)
+    if outside.any():
+        excess = float(np.max(np.maximum(low - actions, actions - high)))
+        raise UserError(
+            f"{source}: {int(outside.any(axis=1).sum())} actions lie outside the {task.name} "
+            f"action space [{low.min():g}, {high.max():g}] (by up to {excess:.3g}); "
+            "import data recorded for this task's bounds"
+        )
 
 
 def default_import_id(task: Task, path: Path) -> str:

@@ -3,13 +3,18 @@
 A dataset is Minari's own folder `<root>/<namespace>/<name>-vN/data/{main_data.hdf5,
 metadata.json}`, so `minari show/list` and `minari.load_dataset` read what we write. Our own
 facts about a dataset (how it was made, policy, seed, returns) sit in metadata.json under the
-key "lwail", beside Minari's fields (`algorithm_name`, `description`, `ref_min_score`, ...).
+key "lwail", beside Minari's fields (`algorithm_name`, `description`, `ref_min_score`, ...),
+with the SHA-256 of each data file (`checksums`), which every load checks (`verify_dataset`):
+a dataset whose values changed since it was made is refused.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import hashlib
 import os
+import platform
 import shutil
 import tempfile
 import warnings
@@ -25,12 +30,17 @@ from minari.dataset.minari_dataset import parse_dataset_id
 from minari.namespace import create_namespace, list_local_namespaces
 
 from lwail import __version__
-from lwail.errors import UserError
+from lwail.errors import UserError, first_line
 from lwail.paths import cache_dir
 from lwail.tasks import Task
 
 METADATA_KEY = "lwail"
 LOCAL_NAMESPACE = "lwail"
+METADATA_FILE = "metadata.json"
+"""Minari's metadata file in a dataset's data folder, the one data file not checksummed (the
+checksums are in it)."""
+STAGING = ".staging"
+"""Prefix of the hidden folders datasets are built in: `.staging-<host>-<pid>-<random>`."""
 
 
 @dataclass(frozen=True)
@@ -161,6 +171,9 @@ def save_dataset(
             f"dataset {dataset_id} already exists at {final}; choose another id "
             "or overwrite it (--overwrite)"
         )
+    root.mkdir(parents=True, exist_ok=True)
+    clear_stale_staging(root)
+    check_space(episodes, root, dataset_id)
 
     env = task.make_env()
     spec = env.unwrapped.spec  # the registered env and its kwargs, without our wrappers
@@ -175,8 +188,8 @@ def save_dataset(
         )
         for i, ep in enumerate(episodes)
     ]
-    root.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=root))
+    prefix = f"{STAGING}-{platform.node()}-{os.getpid()}-"
+    staging = Path(tempfile.mkdtemp(prefix=prefix, dir=root))
     try:
         with _minari_root(staging), warnings.catch_warnings():
             # Minari warns about every optional field we leave out (code_permalink, email, ...).
@@ -193,17 +206,101 @@ def save_dataset(
                 ref_min_score=task.ref_min_score,
                 ref_max_score=task.ref_max_score,
             )
-            lwail_meta = {"task": task.name, "lwail_version": __version__, **metadata}
+            lwail_meta = {
+                "task": task.name,
+                "lwail_version": __version__,
+                **metadata,
+                "checksums": checksums(dataset.storage.data_path),
+            }
             dataset.storage.update_metadata({METADATA_KEY: lwail_meta})
         _ensure_namespace(dataset_id)
         final.parent.mkdir(parents=True, exist_ok=True)
         if final.exists():
             os.rename(final, staging / "replaced")
         os.rename(staging / dataset_id, final)
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        raise UserError(
+            f"no space left on device under {root}: dataset {dataset_id} not saved"
+        ) from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
         env.close()
     return final
+
+
+def clear_stale_staging(root: Path) -> None:
+    """Delete the staging folders of this host's writers that are gone: a crash (h5py has
+    crashed on a full disk) leaves its folder, which no finally clause can remove."""
+    for folder in root.glob(f"{STAGING}-{platform.node()}-*"):
+        pid = folder.name.removeprefix(f"{STAGING}-{platform.node()}-").split("-")[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        pass
+    return True
+
+
+def check_space(episodes: Sequence[Episode], root: Path, dataset_id: str) -> None:
+    """Refuse to write a dataset the disk has no room for: h5py writing onto a full disk can
+    crash the process rather than raise."""
+    arrays = sum(
+        ep.observations.nbytes + ep.actions.nbytes + ep.rewards.nbytes + 2 * len(ep)
+        for ep in episodes
+    )
+    needed = int(arrays * 1.1) + 32 * 1024 * len(episodes) + (1 << 20)  # HDF5 measured: 22 KiB
+    free = shutil.disk_usage(root).free
+    if needed > free:
+        raise UserError(
+            f"dataset {dataset_id} needs about {needed / 2**20:.1f} MiB, {root} has "
+            f"{free / 2**20:.1f} MiB free; free some space first"
+        )
+
+
+def checksums(data_path: Path) -> dict[str, str]:
+    """SHA-256 of each file of a dataset's data folder but its metadata, by name."""
+    digests = {}
+    for path in sorted(data_path.iterdir()):
+        if path.is_file() and path.name != METADATA_FILE:
+            with path.open("rb") as f:
+                digests[path.name] = hashlib.file_digest(f, "sha256").hexdigest()
+    return digests
+
+
+def verify_dataset(dataset: minari.MinariDataset, dataset_id: str) -> bool:
+    """Check a dataset's data files against the checksums written when it was made: True if
+    they match, False if it has none (made before lwail wrote them, or not by lwail); a
+    mismatch is a UserError naming the file."""
+    recorded = dataset.storage.metadata.get(METADATA_KEY, {}).get("checksums")
+    if recorded is None:
+        return False
+    found = checksums(dataset.storage.data_path)
+    for name in sorted(set(recorded) | set(found)):
+        if recorded.get(name) != found.get(name):
+            what = "is missing" if name not in found else "does not match its checksum"
+            raise UserError(
+                f"dataset {dataset_id}: {name} {what} (corrupted or changed since it was "
+                "made); make the dataset again"
+            )
+    return True
+
+
+def verify_local(dataset_id: str) -> bool:
+    """`verify_dataset` of a local dataset by its id (`lwail data verify`)."""
+    datasets_root()
+    try:
+        dataset = minari.load_dataset(dataset_id)
+    except Exception as exc:  # a broken folder: h5py, json and Minari raise many kinds
+        raise UserError(f"dataset {dataset_id} cannot be read: {first_line(exc)}") from None
+    return verify_dataset(dataset, dataset_id)
 
 
 def _ensure_namespace(dataset_id: str) -> None:
@@ -241,6 +338,19 @@ def _quiet_hub() -> Iterator[None]:
         logger.setLevel(level)
 
 
+def download(dataset_id: str) -> None:
+    """Fetch a Minari remote dataset (`mujoco/...`, `D4RL/...`) into the data home: the one
+    place that reaches the network (`lwail data download`), so a run never waits on it."""
+    datasets_root()
+    if dataset_id.startswith(f"{LOCAL_NAMESPACE}/"):
+        raise UserError(f"{dataset_id} is a local id ({LOCAL_NAMESPACE}/...): nothing to download")
+    try:
+        with _quiet_hub():
+            minari.download_dataset(dataset_id)
+    except Exception as e:  # offline, no huggingface_hub, unknown remote id, ...
+        raise UserError(f"dataset {dataset_id} could not be downloaded ({e})") from None
+
+
 def _open(dataset_id: str, task: Task) -> minari.MinariDataset:
     datasets_root()
     try:
@@ -250,15 +360,10 @@ def _open(dataset_id: str, task: Task) -> minari.MinariDataset:
     except Exception as e:  # a broken folder: h5py, json and Minari raise many kinds
         raise UserError(f"dataset {dataset_id} cannot be read: {e}") from None
     if not dataset_id.startswith(f"{LOCAL_NAMESPACE}/"):
-        try:
-            with _quiet_hub():
-                minari.download_dataset(dataset_id)
-            return minari.load_dataset(dataset_id)
-        except Exception as e:  # offline, no huggingface_hub, unknown remote id, ...
-            raise UserError(
-                f"dataset {dataset_id} is not local and could not be downloaded ({e}); "
-                f"author one locally instead: lwail data expert {task.name} --policy PATH"
-            ) from None
+        raise UserError(
+            f"dataset {dataset_id} is not local: fetch it with `lwail data download {dataset_id}` "
+            f"(needs the network), or author one: lwail data expert {task.name} --policy PATH"
+        )
     local = ", ".join(local_dataset_ids()) or "none"
     raise UserError(
         f"unknown dataset {dataset_id}; local datasets: {local} "
@@ -281,12 +386,14 @@ def _flat(observations: Any, dataset_id: str) -> np.ndarray:
 
 
 def load_episodes(dataset_id: str, task: Task) -> list[Episode]:
-    """All episodes of `dataset_id`, validated against `task` (sizes, finite values, lengths).
+    """All episodes of `dataset_id`, checked against the checksums written when it was made
+    (`verify_dataset`) and validated against `task` (sizes, finite values, lengths).
 
-    A missing dataset is downloaded when its id is a Minari remote one (`mujoco/...`,
-    `D4RL/...`); failing that, or for a missing local id, a UserError says how to make one.
+    A missing dataset is never fetched here: a UserError says how to download (`download`) or
+    make one.
     """
     dataset = _open(dataset_id, task)
+    verify_dataset(dataset, dataset_id)  # a file changed since it was made is refused
     storage = dataset.storage
     episodes = []
     try:

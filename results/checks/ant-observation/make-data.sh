@@ -11,5 +11,5 @@ for task in ant ant-no-contacts; do
   .venv/bin/lwail data expert $task --policy ../shared/data/experts/trpo-Ant-v3.zip \
     --episodes 10 --stochastic 2>&1 | log_to $here/data-expert-$task.log
 done
-.venv/bin/lwail icvf train ant-no-contacts --scale quick 2> --scale quick --threads 1 2>&1 |1 |
+.venv/bin/lwail icvf train ant-no-contacts --scale quick 2>&1 |
   log_to $here/icvf-ant-no-contacts.log
