@@ -78,6 +78,23 @@ def git_commit() -> str:
     return (commit or "unknown") + ("-dirty" if dirty else "")
 
 
+LIBRARIES = ("gymnasium", "mujoco", "minari", "stable-baselines3", "imitation", "ray", "numpy")
+"""The libraries whose versions a run records beside torch's (what its numbers depend on)."""
+
+
+def library_versions() -> dict[str, str | None]:
+    """Installed versions of LIBRARIES; None for one that is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    versions: dict[str, str | None] = {}
+    for name in LIBRARIES:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
 def machine() -> dict[str, Any]:
     import torch
 
@@ -86,6 +103,7 @@ def machine() -> dict[str, Any]:
         "platform": platform.platform(),
         "python": platform.python_version(),
         "torch": torch.__version__,
+        "libraries": library_versions(),
         "threads": torch.get_num_threads(),
         "niceness": os.nice(0),  # a run at 15 (Ray's default for workers) starves beside others
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,

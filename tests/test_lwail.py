@@ -56,6 +56,8 @@ def test_smoke_run_writes_its_curve_config_and_status(first_run):
     assert config["method"] == "lwail"
     assert config["config"]["critic"]["gp_coef"] == 10.0
     assert config["config"]["scale"] == "smoke"
+    libraries = config["machine"]["libraries"]  # what the numbers depend on, besides torch
+    assert libraries["gymnasium"] and libraries["mujoco"] and libraries["stable-baselines3"]
     assert config["config"]["encoder_path"].endswith(".pt")  # what `auto` resolved to
     assert config["config"]["encoder_steps"] == 100  # the smoke scale's ICVF budget
     assert config["config"]["encoder_dataset"].startswith("lwail/hopper/random-")

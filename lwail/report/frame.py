@@ -83,6 +83,7 @@ RUN_COLUMNS = (
     "gpu",
     "torch",
     "python",
+    "libraries",
     "threads",
     "wall_s",
     "reused_from",
@@ -230,6 +231,10 @@ def describe(folder: Path) -> dict[str, Any]:
         "gpu": machine.get("cuda"),
         "torch": machine.get("torch"),
         "python": machine.get("python"),
+        "libraries": ", ".join(
+            f"{name} {v}" for name, v in sorted((machine.get("libraries") or {}).items()) if v
+        )
+        or None,
         "threads": machine.get("threads"),
         "wall_s": _wall_time(folder),
         "reused_from": record.get("reused_from"),

@@ -1,6 +1,7 @@
 """Provenance and cost: where each run came from and what it took, and what differs from the
 paper's setting. Everything per run is read from its folder (through the frame); the versions of
-the machine that made the report are labelled as such, since run folders record only torch's.
+the machine that made the report are labelled as such, since older run folders record only
+torch's.
 """
 
 from __future__ import annotations
@@ -188,14 +189,14 @@ def env_grid(tasks: list[str]) -> Grid:
 
 
 def run_versions_grid(scores: pd.DataFrame) -> Grid:
-    """What the run folders record of their software: torch and python."""
+    """What the run folders record of their software: torch, python and the libraries their
+    numbers depend on (runs made before the libraries were recorded show a dash)."""
+    keys = [scores[column].fillna(DASH) for column in ("torch", "python", "libraries")]
     rows = [
-        [[_text(torch)], [_text(python)], [str(len(runs))]]
-        for (torch, python), runs in scores.groupby(
-            [scores["torch"].fillna(DASH), scores["python"].fillna(DASH)], sort=True
-        )
+        [[_text(torch)], [_text(python)], [_text(libraries)], [str(len(runs))]]
+        for (torch, python, libraries), runs in scores.groupby(keys, sort=True)
     ]
-    return Grid(["torch", "python", "runs"], rows)
+    return Grid(["torch", "python", "libraries", "runs"], rows)
 
 
 def report_versions_grid() -> Grid:
