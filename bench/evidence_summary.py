@@ -1,7 +1,8 @@
 """The per-task tables of results/quick/README.md from the evidence grid's committed runs.
 
 For each task: every method's final score (the mean of its last 3 evaluations, the project's
-one definition), its best evaluation, its wall time, and the expert's own normalized score
+one definition), its best evaluation, its wall time, for LWAIL's critic its estimate at its
+first and last update (how far the agent is from the expert), and the expert's own normalized score
 (the ceiling: the trajectory the runs imitate, as `config.json` records it, else the best of
 the first 10 episodes in the expert data's committed log).
 
@@ -30,6 +31,18 @@ def final_and_best(run: Path) -> tuple[float, float, int, float]:
     return final, best["normalized_score"], int(best["step"]), curve[-1]["wall_time_s"] / 60
 
 
+def critic_gap(run: Path) -> str:
+    """The critic's estimate, mean tanh f(expert) - mean tanh f(agent), at its first and last
+    update: -2 is an agent the critic tells from the expert on every pair, 0 one it cannot.
+    Blank for methods without LWAIL's critic."""
+    with open(run / "train.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("critic/wasserstein")]
+    if not rows:
+        return ""
+    first, last = (float(r["critic/wasserstein"]) for r in (rows[0], rows[-1]))
+    return f"{first:.2f} -> {last:.2f}"
+
+
 def ceiling(task: str, runs: list[Path]) -> str:
     for run in runs:
         score = json.loads((run / "config.json").read_text())["config"].get("expert_score")
@@ -52,12 +65,12 @@ def main(root: Path) -> None:
         if not runs:
             continue
         print(f"\n### {task} (expert: {ceiling(task, runs)})\n")
-        print("| row | final (mean of last 3) | best (step) | wall |")
-        print("| --- | --- | --- | --- |")
+        print("| row | final (mean of last 3) | best (step) | wall | critic, first -> last |")
+        print("| --- | --- | --- | --- | --- |")
         for run in runs:
             final, best, step, wall = final_and_best(run)
-            row = run.parent.parent.name
-            print(f"| {row} | {final:.1f} | {best:.1f} ({step}) | {wall:.0f} min |")
+            row, gap = run.parent.parent.name, critic_gap(run)
+            print(f"| {row} | {final:.1f} | {best:.1f} ({step}) | {wall:.0f} min | {gap} |")
 
 
 if __name__ == "__main__":
