@@ -8,17 +8,35 @@ ends in one line too, exit status 1: its folder says `failed` and why, its log h
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 from lwail.errors import RunFailed, UserError
-from lwail.parsing import parse_set, positive_int, seed, seed_range
+from lwail.parsing import device, parse_set, positive_int, resolve_device, seed, seed_range
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's help, with "(default: X)" after an option's help where the help does not
+    already say it and the default is a value (not None, False or empty)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text, default = action.help or "", action.default
+        unstated = default is None or default is False or default == []
+        if not action.option_strings or default is argparse.SUPPRESS or unstated:
+            return action.help
+        return text if "default" in text else f"{text} (default: %(default)s)"
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line (`lwail: error: ...`), exit status 2."""
+    """argparse, but a usage error is one line (`lwail: error: ...`), exit status 2, and the
+    help states the defaults (`HelpFormatter`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n")
@@ -43,10 +61,21 @@ def cmd_envs(args: argparse.Namespace) -> int:
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
-    from lwail.methods import all_methods
+    from lwail.methods import all_methods, get_method
 
-    for method in all_methods().values():
-        print(f"{method.name:<16}{method.description}")
+    if args.show is None:
+        for method in all_methods().values():
+            print(f"{method.name:<16}{method.description}")
+        return 0
+    from lwail.config_docs import describe
+
+    method = get_method(args.show)
+    print(f"{method.name}: {method.description}")
+    print(f"{method.config_class.__name__}, at the paper scale (set a field: --set KEY=VALUE)")
+    for row in describe(method.config("paper")):
+        print(f"{row.key}: {row.type} = {row.value}")
+        if row.doc:
+            print(f"    {row.doc}")
     return 0
 
 
@@ -84,7 +113,11 @@ def set_overrides(items: list[str], config: Any, options: dict[str, str]) -> dic
 
 def train_fields(args: argparse.Namespace) -> dict[str, object]:
     """The config fields the train options set (only those given)."""
-    fields: dict[str, object] = {"task": args.task, "seed": args.seed, "device": args.device}
+    fields: dict[str, object] = {
+        "task": args.task,
+        "seed": args.seed,
+        "device": resolve_device(args.device),
+    }
     if args.steps is not None:
         fields["total_steps"] = args.steps
     if args.encoder is not None:
@@ -106,11 +139,6 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     method = get_method(args.method)
     get_task(args.task)
-    if args.device == "cuda":
-        import torch
-
-        if not torch.cuda.is_available():
-            raise UserError("--device cuda asked, but torch sees no CUDA device here; use cpu")
     fields = train_fields(args)
     known = {f.name for f in dataclasses.fields(method.config_class)}
     if "encoder" in fields and "encoder" not in known:
@@ -146,7 +174,11 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
 
     get_task(args.task)
     method = get_method("td3")
-    fields: dict[str, Any] = {"task": args.task, "seed": args.seed, "device": args.device}
+    fields: dict[str, Any] = {
+        "task": args.task,
+        "seed": args.seed,
+        "device": resolve_device(args.device),
+    }
     if args.steps is not None:
         fields["total_steps"] = args.steps
     config = method.config(args.scale, **fields)
@@ -168,6 +200,7 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
     from lwail.tasks import get_task
 
     task = get_task(args.task)
+    device = resolve_device(args.device)
     config = scaled(LWAILConfig(), args.scale)
     steps = args.steps or icvf_steps(config, task)
     size = args.dataset_size or SCALES[args.scale].get(
@@ -176,7 +209,7 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else icvf_cache_path(task, steps, size, config.icvf)
     if out.exists() and not args.force:
         raise UserError(f"{out} exists; pass --force to retrain or --out elsewhere")
-    train_task_encoder(task, steps, size, config.icvf, out, args.device, args.seed)
+    train_task_encoder(task, steps, size, config.icvf, out, device, args.seed)
     print(f"encoder saved: {out}")
     return 0
 
@@ -196,10 +229,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def add_budget_options(parser: argparse.ArgumentParser) -> None:
     """--seed, --scale, --steps, --device: what every training command takes."""
-    parser.add_argument("--seed", type=seed, default=0)
-    parser.add_argument("--scale", default="paper", help="paper | quick | demo | smoke")
+    from lwail.config import SCALES
+
+    parser.add_argument("--seed", type=seed, default=0, help="the run's seed, an integer >= 0")
+    parser.add_argument("--scale", default="paper", help=f"the budgets: {' | '.join(SCALES)}")
     parser.add_argument("--steps", type=positive_int, help="steps, overriding the scale's")
-    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    parser.add_argument(
+        "--device",
+        type=device,
+        default="cpu",
+        help="cpu | cuda | cuda:N | auto: cuda when torch sees a GPU, else cpu",
+    )
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:
@@ -208,7 +248,8 @@ def add_common(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="any config field, dotted for nested ones (e.g. critic.input_form=difference)",
+        help="any config field, dotted for nested ones (e.g. critic.input_form=difference); "
+        "repeatable; `lwail methods --show METHOD` lists them",
     )
     parser.add_argument("--threads", type=positive_int, help="torch CPU threads")
 
@@ -221,26 +262,45 @@ def apply_threads(args: argparse.Namespace) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from lwail.config import SCALES
+    from lwail.methods import all_methods
+    from lwail.tasks import TASKS
+
+    methods, tasks = ", ".join(all_methods()), ", ".join(TASKS)
     parser = Parser(prog="lwail", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--version", action="version", version=f"%(prog)s {importlib.metadata.version('lwail')}"
+    )
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     commands.add_parser("envs", help="list the tasks").set_defaults(func=cmd_envs)
-    commands.add_parser("methods", help="list the methods").set_defaults(func=cmd_methods)
+    methods_parser = commands.add_parser("methods", help="list the methods, or one's config")
+    methods_parser.add_argument(
+        "--show",
+        metavar="NAME",
+        help=f"the config fields of method NAME with type, paper-scale default and doc: {methods}",
+    )
+    methods_parser.set_defaults(func=cmd_methods)
     demo = commands.add_parser(
         "demo", help="the whole pipeline on hopper in minutes (random data, expert, ICVF, runs)"
     )
-    demo.add_argument("--scale", help="the runs' budgets (default demo)")
+    demo.add_argument("--scale", help=f"the runs' budgets: {' | '.join(SCALES)} (default demo)")
     demo.add_argument("--seeds", type=seed_range, help="e.g. 0-1 (default 0-1)")
     demo.add_argument("--expert", type=Path, help="TD3 actor .pt (default experts/hopper-td3.pt)")
-    demo.add_argument("--results", type=Path, help="run folders and report (results/demo)")
-    demo.add_argument("--home", type=Path, help="the demo's data home (.cache/demo)")
-    demo.add_argument("--executor", default="ray", choices=["ray", "serial"])
+    demo.add_argument("--results", type=Path, help="run folders and report (default results/demo)")
+    demo.add_argument("--home", type=Path, help="the demo's data home (default .cache/demo)")
+    demo.add_argument(
+        "--executor",
+        default="ray",
+        choices=["ray", "serial"],
+        help="ray: the runs as Ray Tune trials; serial: one by one in this process",
+    )
     demo.add_argument("--num-cpus", type=positive_int, help="CPUs of the local Ray instance")
     demo.set_defaults(func=cmd_demo)
 
     train = commands.add_parser("train", help="train one method on one task and seed")
-    train.add_argument("method")
-    train.add_argument("--task", default="hopper")
+    train.add_argument("method", help=f"one of: {methods}")
+    train.add_argument("--task", default="hopper", help=f"one of: {tasks}")
     add_budget_options(train)
     train.add_argument(
         "--seeds",
@@ -250,11 +310,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--out", help="the run folder (default results/SCALE/METHOD/TASK/seedN)")
     train.add_argument(
-        "--encoder", help="auto | none | pwdice | curl | PATH to a saved phi (LWAIL variants)"
+        "--encoder",
+        help="auto | none | pwdice | curl | PATH to a saved phi (LWAIL variants; "
+        "default: the method's)",
     )
-    train.add_argument("--expert-dataset", help="Minari dataset id of the expert data")
-    train.add_argument("--trajectories", type=trajectories, default=1, help="N or all")
-    train.add_argument("--subsample", type=positive_int, help="keep 1 expert pair in N")
+    train.add_argument(
+        "--expert-dataset",
+        help="Minari dataset id of the expert data (default: the task's local one, else Minari's)",
+    )
+    train.add_argument(
+        "--trajectories", type=trajectories, default=1, help="expert trajectories: N or all"
+    )
+    train.add_argument("--subsample", type=positive_int, help="keep 1 expert pair in N (default 1)")
     train.add_argument(
         "--force",
         action="store_true",
@@ -272,7 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
         dest="expert_command", required=True, parser_class=Parser
     )
     expert_train = expert.add_parser("train", help="train a TD3 expert on the true reward")
-    expert_train.add_argument("task")
+    expert_train.add_argument("task", help=f"one of: {tasks}")
     add_budget_options(expert_train)
     expert_train.add_argument("--out", help="policy file (default .cache/experts/TASK-td3.pt)")
     add_common(expert_train)
@@ -282,11 +349,15 @@ def build_parser() -> argparse.ArgumentParser:
         dest="icvf_command", required=True, parser_class=Parser
     )
     icvf_train = icvf.add_parser("train", help="train phi on the task's random dataset")
-    icvf_train.add_argument("task")
+    icvf_train.add_argument("task", help=f"one of: {tasks}")
     add_budget_options(icvf_train)
-    icvf_train.add_argument("--dataset-size", type=positive_int)
+    icvf_train.add_argument(
+        "--dataset-size",
+        type=positive_int,
+        help="random transitions it trains on (default: the scale's, 1M at paper)",
+    )
     icvf_train.add_argument("--out", help="where to save phi (default: the cache `auto` reads)")
-    icvf_train.add_argument("--force", action="store_true")
+    icvf_train.add_argument("--force", action="store_true", help="replace an existing phi file")
     icvf_train.set_defaults(func=cmd_icvf_train)
 
     from lwail.data.cli import register as register_data

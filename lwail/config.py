@@ -19,6 +19,7 @@ from lwail.contrastive import CURLConfig, PWDICEConfig
 from lwail.critic import InputForm
 from lwail.errors import UserError, choose
 from lwail.icvf import ICVFConfig
+from lwail.parsing import DEVICE
 from lwail.td3 import TD3Config
 
 Scale = Literal["paper", "quick", "demo", "smoke"]
@@ -314,7 +315,8 @@ def check_bounds(config: Any) -> None:
 def validate(config: RunConfig) -> None:
     """Refuse budgets and options that cannot run, with the reason."""
     check_bounds(config)
-    choose("device", config.device.split(":")[0], ("cpu", "cuda"))
+    if not DEVICE.fullmatch(config.device):
+        raise UserError(f"unknown device {config.device!r}; valid: cpu, cuda, cuda:N")
     if isinstance(config, OffPolicyConfig):
         choose("compile", config.compile, ("auto", "on", "off"))
         choose("matmul_precision", config.matmul_precision, ("highest", "high", "medium"))

@@ -16,6 +16,8 @@ from typing import Any
 from lwail.errors import UserError
 
 _SEED_PART = re.compile(r"^(\d+)(?:-(\d+))?$")
+DEVICE = re.compile(r"cpu|cuda(:\d+)?")
+"""The devices a config may name (whole): cpu, cuda (torch's current GPU) or cuda:N."""
 
 
 def bounded(
@@ -67,6 +69,34 @@ def seed_range(text: str) -> tuple[int, ...]:
         return parse_seeds(text)
     except UserError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def device(text: str) -> str:
+    """An argparse type: cpu, cuda, cuda:N or auto; whether torch sees the device is checked
+    when the command runs (`resolve_device`)."""
+    if text != "auto" and not DEVICE.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"expected cpu, cuda, cuda:N or auto, got {text!r}")
+    return text
+
+
+def resolve_device(name: str) -> str:
+    """The device a run records for `--device name`: auto is cuda when torch sees a GPU, else
+    cpu; a cuda device torch does not see is a UserError."""
+    import torch
+
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cpu":
+        return name
+    if not torch.cuda.is_available():
+        raise UserError(f"--device {name} asked, but torch sees no CUDA device here; use cpu")
+    count = torch.cuda.device_count()
+    if int(name.partition(":")[2] or 0) >= count:
+        raise UserError(
+            f"--device {name} asked, but torch sees {count} CUDA device(s), "
+            f"cuda:0 to cuda:{count - 1}"
+        )
+    return name
 
 
 def field_hint(config: Any, key: str) -> Any:

@@ -24,6 +24,8 @@ def _names(text: str) -> list[str]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `suite` command group; each leaf sets `func(args) -> int`."""
+    from lwail.suites import suite_names
+    from lwail.tasks import TASKS
 
     suite = subparsers.add_parser("suite", help="the paper's tables and figures as grids of runs")
     commands = suite.add_subparsers(dest="suite_command", required=True, metavar="COMMAND")
@@ -32,11 +34,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_list)
 
     p = commands.add_parser("run", help="run a suite's grid (resumes: complete runs are kept)")
-    p.add_argument("name", help="a suite (lwail suite list) or the path of a suite .toml file")
+    p.add_argument(
+        "name", help=f"a suite ({', '.join(suite_names())}) or the path of a suite .toml file"
+    )
     p.add_argument("--scale", help="paper | quick | demo | smoke (default: the suite's, paper)")
     p.add_argument("--seeds", type=seed_range, help="e.g. 0-4, 0,2,5 or 3 (default: the suite's)")
     p.add_argument("--methods", type=_names, help="only the rows of these methods (a,b)")
-    p.add_argument("--tasks", type=_names, help="only these tasks (a,b)")
+    p.add_argument("--tasks", type=_names, help=f"only these tasks (a,b) of {', '.join(TASKS)}")
     p.add_argument("--rows", type=_names, help="only these rows, by label or slug (a,b)")
     p.add_argument("--out", type=Path, help="storage root (default results/)")
     p.add_argument(

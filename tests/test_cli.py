@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import torch
 from helpers import run_cli
+
+from lwail.cli import build_parser
+from lwail.parsing import resolve_device
 
 
 def test_envs_lists_every_task(capsys):
@@ -28,6 +34,7 @@ def test_envs_lists_every_task(capsys):
         (["train", "lwail", "--steps", "0"], "expected a positive integer, got 0"),
         (["train", "lwail", "--seed", "x"], "expected a seed >= 0"),
         (["train", "lwail", "--scale", "huge"], "unknown scale 'huge'; valid: paper, quick"),
+        (["train", "lwail", "--device", "gpu"], "expected cpu, cuda, cuda:N or auto, got 'gpu'"),
         (["train", "lwail", "--set", "critic.nope=1"], "unknown config field 'critic.nope'"),
         (["train", "lwail", "--set", "critic.input_form=sum"], "not one of concat, difference"),
         (["train", "lwail", "--set", "eval_episodes=0"], "eval_episodes must be a positive"),
@@ -56,13 +63,18 @@ def test_bad_input_is_one_line_a_nonzero_exit_and_nothing_written(
     assert not out_dir.exists()
 
 
-def test_train_smoke_from_the_command_line_and_refuse_to_overwrite(capsys, tmp_path, hopper_expert):
+def test_train_smoke_from_the_command_line_records_the_device_and_refuses_to_overwrite(
+    capsys, tmp_path, hopper_expert
+):
     out = tmp_path / "td3"
     code, stdout, _ = run_cli(
-        capsys, "train", "td3", "--scale", "smoke", "--steps", "600", "--out", str(out)
-    )
+        capsys, "train", "td3", "--scale", "smoke", "--steps", "600", "--device", "auto",
+        "--out", str(out),
+    )  # fmt: skip
     assert code == 0 and "run complete" in stdout
     assert json.loads((out / "status.json").read_text())["status"] == "complete"
+    expected = "cuda" if torch.cuda.is_available() else "cpu"
+    assert json.loads((out / "config.json").read_text())["config"]["device"] == expected
     assert (out / "curve.csv").read_text().splitlines()[0].startswith("step,return")
     code, _, err = run_cli(capsys, "train", "td3", "--scale", "smoke", "--out", str(out))
     assert code == 2 and "already holds a complete run" in err
@@ -101,3 +113,103 @@ def test_expert_train_saves_a_policy_that_records_a_dataset(capsys, tmp_path):
 
     meta = dataset_metadata("lwail/hopper/td3-smoke-v0")["lwail"]
     assert meta["episodes"] == 2 and "lwail-td3" in meta["algorithm"]
+
+
+def all_parsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """{prog: parser} of `parser` and every subcommand under it."""
+    found = {parser.prog: parser}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found |= all_parsers(sub)
+    return found
+
+
+def test_every_argument_of_every_command_has_help():
+    missing = [
+        f"{prog} {action.dest}"
+        for prog, parser in all_parsers(build_parser()).items()
+        for action in parser._actions
+        if not isinstance(action, argparse._SubParsersAction) and not action.help
+    ]
+    assert not missing
+
+
+def test_train_help_lists_the_choices_and_the_defaults(capsys):
+    code, out, _ = run_cli(capsys, "train", "--help")
+    assert code == 0
+    text = " ".join(out.split())  # argparse wraps lines
+    for expected in [
+        "method one of: bc, gail, airl",
+        "lwail,",
+        "--task TASK one of: hopper, halfcheetah",
+        "(default: hopper)",
+        "--seed SEED the run's seed, an integer >= 0 (default: 0)",
+        "paper | quick | demo | smoke (default: paper)",
+        "cpu | cuda | cuda:N | auto",
+        "(default: cpu)",
+        "expert trajectories: N or all (default: 1)",
+    ]:
+        assert expected in text, expected
+
+
+def test_version(capsys):
+    from importlib.metadata import version
+
+    code, out, _ = run_cli(capsys, "--version")
+    assert code == 0 and out.strip() == f"lwail {version('lwail')}"
+
+
+def test_python_dash_m_lwail_is_the_command():
+    result = subprocess.run(
+        [sys.executable, "-m", "lwail", "--help"], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("usage: lwail ") and "train" in result.stdout
+
+
+def test_methods_show_lists_the_config_fields_with_type_default_and_doc(capsys):
+    code, out, _ = run_cli(capsys, "methods", "--show", "lwail")
+    assert code == 0
+    lines = out.splitlines()
+    at = lines.index("critic.input_form: Literal['concat', 'difference'] = concat")
+    assert lines[at + 1].startswith("    'concat': (phi(s), phi(s')), the paper; 'difference'")
+    assert "td3.actor_lr: float = 0.0003" in lines
+    assert "icvf.lr: float = 0.0003" in lines  # no docstring: no doc line
+    assert lines[lines.index("icvf.lr: float = 0.0003") + 1].startswith("icvf.")
+    code, out, _ = run_cli(capsys, "methods", "--show", "lwail-noemb")
+    assert "encoder: str = none" in out.splitlines()  # the method's own default
+
+
+def test_methods_show_refuses_an_unknown_method_in_one_line(capsys):
+    code, _, err = run_cli(capsys, "methods", "--show", "nope")
+    assert code == 2
+    assert err.count("\n") == 1
+    assert err.startswith("lwail: error: unknown method 'nope'; valid: bc, gail,")
+
+
+def test_device_auto_and_cuda_n(monkeypatch):
+    assert build_parser().parse_args(["train", "lwail", "--device", "cuda:1"]).device == "cuda:1"
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == "cpu"
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
+    assert resolve_device("auto") == "cuda"
+    assert resolve_device("cuda:1") == "cuda:1"
+
+
+def test_a_cuda_device_torch_does_not_see_is_refused_in_one_line_before_anything_is_written(
+    capsys, tmp_path, monkeypatch
+):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    out = tmp_path / "run"
+    code, _, err = run_cli(capsys, "train", "lwail", "--device", "cuda:1", "--out", str(out))
+    assert code == 2 and not out.exists()
+    assert err == (
+        "lwail: error: --device cuda:1 asked, but torch sees no CUDA device here; use cpu\n"
+    )
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    code, _, err = run_cli(capsys, "train", "lwail", "--device", "cuda:1", "--out", str(out))
+    assert code == 2 and not out.exists()
+    assert "torch sees 1 CUDA device(s), cuda:0 to cuda:0" in err

@@ -67,7 +67,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = commands.add_parser("import", help="import a D4RL-style .hdf5 or .npz transition file")
     p.add_argument("task", metavar="TASK", help=tasks)
-    p.add_argument("file", type=Path, metavar="FILE")
+    p.add_argument(
+        "file", type=Path, metavar="FILE", help="D4RL-style .hdf5, or .npz with the same keys"
+    )
     p.add_argument("--id", dest="dataset_id", help="dataset id (default: lwail/TASK/<stem>-v0)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     p.set_defaults(func=_import)

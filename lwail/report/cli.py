@@ -34,9 +34,13 @@ def register(commands: Any) -> None:
         "another suite the runs name: only its runs",
     )
     parser.add_argument(
-        "--results", default=str(PROJECT_ROOT / "results"), help="default: results/"
+        "--results",
+        default=str(PROJECT_ROOT / "results"),
+        help="the run folders (default: results/)",
     )
     parser.add_argument(
-        "--out", default=str(PROJECT_ROOT / "report" / "out"), help="default: report/out/"
+        "--out",
+        default=str(PROJECT_ROOT / "report" / "out"),
+        help="where the report goes (default: report/out/)",
     )
     parser.set_defaults(func=cmd_report)

@@ -1,0 +1,7 @@
+"""`python -m lwail`: the `lwail` command."""
+
+import sys
+
+from lwail.cli import main
+
+sys.exit(main())
