@@ -101,9 +101,9 @@ class EncoderConfig:
     run on it (Tables 7 and 8)."""
 
     encoder: str = "auto"
-    """'auto': the bundled or cached ICVF phi of the task, trained on its random data if
-    missing; 'none': raw states; 'pwdice', 'curl': Table 5's contrastive embeddings; or a path
-    to a saved phi (ours or the authors')."""
+    """'auto': the task's ICVF phi at the run's ICVF budget, cached, bundled or (short budgets
+    only) trained now (`lwail.encoders`); 'none': raw states; 'pwdice', 'curl': Table 5's
+    contrastive embeddings; or a path to a saved phi (ours or the authors')."""
     icvf: ICVFConfig = field(default_factory=ICVFConfig)
     icvf_steps: int | None = None
     """ICVF gradient steps of the phi 'auto' uses: None is the task's paper budget

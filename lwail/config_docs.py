@@ -1,5 +1,5 @@
 """A config's fields as `lwail methods --show` lists them: the dotted name, the type, the value,
-and the first line of the field's docstring (the string literal right after the field in its
+and the first sentence of the field's docstring (the string literal right after the field in its
 class body, read from the class's source)."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ class FieldDoc:
     type: str
     value: Any
     doc: str
-    """The first line of the field's docstring; '' when it has none."""
+    """The first sentence of the field's docstring; '' when it has none."""
 
 
 def describe(config: Any, prefix: str = "") -> list[FieldDoc]:
@@ -36,9 +36,22 @@ def describe(config: Any, prefix: str = "") -> list[FieldDoc]:
             rows += describe(value, f"{prefix}{f.name}.")
         else:
             doc = docs.get(f.name, "")
-            first = doc.splitlines()[0] if doc else ""
+            first = first_sentence(doc)
             rows.append(FieldDoc(prefix + f.name, type_name(hints[f.name]), value, first))
     return rows
+
+
+ABBREVIATIONS = ("Eq.", "e.g.", "i.e.", "Fig.", "vs.", "al.")
+"""Periods that end no sentence in our docstrings."""
+
+
+def first_sentence(doc: str) -> str:
+    """A docstring's first sentence, its lines joined ('' for none): lines break mid-sentence."""
+    words = doc.split()
+    for i, word in enumerate(words):
+        if word.endswith(".") and not word.endswith(ABBREVIATIONS):
+            return " ".join(words[: i + 1])
+    return " ".join(words)
 
 
 def type_name(hint: Any) -> str:
