@@ -9,6 +9,7 @@ seed + 100, deterministic actions), so all curves have the same columns and mean
 from __future__ import annotations
 
 import numbers
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any, Literal
@@ -242,12 +243,23 @@ class EvaluateOnRollouts(BaseCallback):
     """Evaluate the PPO policy at the start of the first rollout at or after each multiple of
     `every` env steps. There `model.num_timesteps` steps have been collected and learned from,
     and that true count is the curve row's step. The evaluation after the last update is the
-    caller's (no rollout starts after it)."""
+    caller's (no rollout starts after it). `checkpoint(step)` runs after each evaluation;
+    `evaluated`: the step of a resumed run's last evaluation, which is not repeated."""
 
-    def __init__(self, evaluations: Evaluations, every: int) -> None:
+    def __init__(
+        self,
+        evaluations: Evaluations,
+        every: int,
+        checkpoint: Callable[[int], None] | None = None,
+        evaluated: int | None = None,
+    ) -> None:
         super().__init__()
-        self.evaluations, self.every = evaluations, every
-        self.next_step = 0
+        self.evaluations, self.every, self.checkpoint = evaluations, every, checkpoint
+        self.next_step = 0 if evaluated is None else self.after(evaluated)
+
+    def after(self, step: int) -> int:
+        """The first multiple of `every` after `step`."""
+        return (step // self.every + 1) * self.every
 
     def _on_rollout_start(self) -> None:
         step = self.model.num_timesteps
@@ -257,10 +269,54 @@ class EvaluateOnRollouts(BaseCallback):
         self.evaluations.progress.advance_to(step)
         if step >= self.next_step:
             self.evaluations.sb3(step, self.model.policy)
-            self.next_step = (step // self.every + 1) * self.every
+            self.next_step = self.after(step)
+            if self.checkpoint is not None:
+                self.checkpoint(step)
 
     def _on_step(self) -> bool:
         return True
+
+
+def ppo_state(learner: PPO) -> dict[str, Any]:
+    """What a checkpoint keeps of SB3's PPO between two rollouts: its policy (a
+    NormalizeFeaturesExtractor's RunningNorm buffers included) and optimizer, its step and
+    update counts, the recent episodes behind its `rollout/ep_*_mean` logs, and numpy's global
+    RNG, from which SB3 shuffles minibatches (and imitation samples its replay buffer).
+
+    Not kept: the VecEnv, its episodes in progress and SB3's last observation. A resumed
+    learner's first `learn` resets every env, as at the run's start (env i's reset seeded
+    seed + i), so the episodes in progress at the checkpoint are cut (their partial returns
+    never logged) and later numbers differ from an uninterrupted run's."""
+    name, key, pos, has_gauss, gauss = np.random.get_state()
+    assert name == "MT19937"
+    return {
+        "policy": learner.policy.state_dict(),
+        "optimizer": learner.policy.optimizer.state_dict(),
+        "num_timesteps": learner.num_timesteps,
+        "n_updates": learner._n_updates,
+        "episodes": [
+            {k: float(v) for k, v in episode.items()} for episode in learner.ep_info_buffer or ()
+        ],
+        "numpy_rng": {
+            "key": torch.from_numpy(key.astype(np.int64)),
+            "pos": pos,
+            "has_gauss": has_gauss,
+            "gauss": gauss,
+        },
+    }
+
+
+def restore_ppo(learner: PPO, state: dict[str, Any]) -> None:
+    """Put `ppo_state`'s state into a fresh learner of the same config; its next `learn` (with
+    reset_num_timesteps=False) goes on from the saved step."""
+    learner.policy.load_state_dict(state["policy"])
+    learner.policy.optimizer.load_state_dict(state["optimizer"])
+    learner.num_timesteps, learner._n_updates = state["num_timesteps"], state["n_updates"]
+    learner.ep_info_buffer = deque(state["episodes"], maxlen=learner._stats_window_size)
+    learner.ep_success_buffer = deque(maxlen=learner._stats_window_size)  # no task reports any
+    rng = state["numpy_rng"]
+    key = rng["key"].numpy().astype(np.uint32)
+    np.random.set_state(("MT19937", key, rng["pos"], rng["has_gauss"], rng["gauss"]))
 
 
 class TransitionVecEnv(VecEnvWrapper):

@@ -19,6 +19,20 @@ One generator round is one PPO rollout followed by `n_disc_updates_per_round` di
 steps; training runs floor(total_steps / rollout_steps) rounds, and the curve's last step is
 the true env step count.
 
+Checkpoints (GAIL, AIRL, GAIL on ICVF): every evaluation at a rollout start, where every round
+before it is complete, rewrites `<out>/checkpoint.pt` (`lwail.checkpoint`, weights-only; not
+SB3's `save`, a zip that only unpickling reads): the PPO policy (its RunningNorm buffers) and
+optimizer, its counters and recent episodes (`ppo_state`); the reward net (its RunningNorm
+buffers, NormalizedRewardNet's) and the discriminator's Adam, the round counters, the generator
+replay buffer, the expert draws' generator (`adversarial_state`); the curve and train rows;
+torch's and numpy's global RNGs. The same command resumes at the next round: the curve has
+every evaluation once and the rows before the checkpoint as they were. What differs from an
+uninterrupted run: the VecEnv is rebuilt, so the episodes in progress at the checkpoint are cut
+(neither logged nor learned from) and every env starts a new one, its reset seeded seed + i as
+at the run's start; with shuffled expert epochs (a demo batch no larger than the expert pairs),
+a new epoch starts and the rest of the one in progress is skipped. Every number after the
+checkpoint is therefore another draw of the same config, not the uninterrupted run's.
+
 BC is trained as imitation's benchmarks train it (scripts/train_imitation.py, `bc` command):
 `BC.train(n_epochs=...)` with the tuned file's `bc.train_kwargs.n_epochs` (hopper, half_cheetah
 and walker: 20, ant: 5), its batch size, Adam learning rate and l2 weight; tasks without a file
@@ -80,7 +94,10 @@ from baselines.common import (
     make_ppo,
     make_venv,
     policy_kwargs,
+    ppo_state,
+    restore_ppo,
 )
+from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demos import expert_dataset_id, select_trajectories
 from lwail.data.store import load_episodes
@@ -314,12 +331,12 @@ def expert_trajectories(config: RunConfig, task: Task) -> list[types.Trajectory]
 
 
 def expert_batches(
-    trajectories: list[types.Trajectory], batch_size: int, seed: int
+    trajectories: list[types.Trajectory], batch_size: int, generator: torch.Generator
 ) -> list[types.Trajectory] | Iterable[types.TransitionMapping]:
     """What the adversarial trainer samples expert batches from: the trajectories themselves
-    (imitation's shuffled epochs) if they hold `batch_size` pairs, else batches drawn with
-    replacement (imitation refuses a batch larger than the data; it draws the generator half
-    from its replay buffer with replacement too)."""
+    (imitation's shuffled epochs, shuffled by torch's global RNG) if they hold `batch_size`
+    pairs, else batches drawn with replacement by `generator` (imitation refuses a batch larger
+    than the data; it draws the generator half from its replay buffer with replacement too)."""
     transitions = rollout.flatten_trajectories(trajectories)
     if len(transitions) >= batch_size:
         return trajectories
@@ -327,7 +344,7 @@ def expert_batches(
         transitions,
         replacement=True,
         num_samples=batch_size,
-        generator=torch.Generator().manual_seed(seed),
+        generator=generator,
     )
     return DataLoader(
         transitions,
@@ -479,15 +496,17 @@ def make_trainer(
     trajectories: list[types.Trajectory],
     custom_logger: imit_logger.HierarchicalLogger,
     log_dir: str,
+    expert_rng: torch.Generator,
 ) -> AdversarialTrainer:
-    """imitation's GAIL or AIRL with its PPO generator on the task's VecEnv (resolved config)."""
+    """imitation's GAIL or AIRL with its PPO generator on the task's VecEnv (resolved config);
+    `expert_rng` draws expert batches where they are drawn with replacement (`expert_batches`)."""
     assert config.ppo.n_envs is not None and config.demo_batch_size is not None
     venv = make_venv(task, config.ppo.n_envs, config.seed)
     learner = make_ppo(config.ppo, venv, config.seed, config.device)
     if config.normalize_reward:
         reward_net = NormalizedRewardNet(reward_net, networks.RunningNorm)
     return algorithm(
-        demonstrations=expert_batches(trajectories, config.demo_batch_size, config.seed),
+        demonstrations=expert_batches(trajectories, config.demo_batch_size, expert_rng),
         demo_batch_size=config.demo_batch_size,
         venv=venv,
         gen_algo=learner,
@@ -500,6 +519,50 @@ def make_trainer(
     )
 
 
+REPLAY_KEYS = ("obs", "acts", "next_obs", "dones")
+"""The columns of imitation's generator replay buffer that the discriminator reads; a
+checkpoint keeps these (its `infos` column holds objects, which no weights-only file can)."""
+
+
+def adversarial_state(trainer: AdversarialTrainer, expert_rng: torch.Generator) -> dict[str, Any]:
+    """What a checkpoint keeps of imitation's trainer beside its PPO (`ppo_state`): the reward
+    net (GAIL's logit wrapper around it, the RunningNorm buffers of its input and of
+    NormalizedRewardNet) and the discriminator's optimizer, the round counters, the filled rows
+    of the generator replay buffer, the recent returns behind `ep_rew_wrapped_mean`, the expert
+    draws' generator. imitation has no state_dict for these; its private fields are read."""
+    replay = trainer._gen_replay_buffer._buffer
+    return {
+        "reward_net": trainer.reward_train.state_dict(),
+        "disc_optimizer": trainer._disc_opt.state_dict(),
+        "global_step": trainer._global_step,
+        "disc_step": trainer._disc_step,
+        "replay": {
+            "arrays": {key: torch.from_numpy(replay._arrays[key].copy()) for key in REPLAY_KEYS},
+            "n_data": replay._n_data,
+            "idx": replay._idx,
+        },
+        "wrapped_returns": [float(r) for r in trainer.venv_wrapped.episode_rewards],
+        "expert_rng": expert_rng.get_state(),
+    }
+
+
+def restore_adversarial(
+    trainer: AdversarialTrainer, expert_rng: torch.Generator, state: dict[str, Any]
+) -> None:
+    """Put `adversarial_state`'s state into a fresh trainer of the same config. The expert
+    batches' endless iterator starts a new pass: with shuffled epochs (`expert_batches`), the
+    rest of the epoch in progress is skipped."""
+    trainer.reward_train.load_state_dict(state["reward_net"])
+    trainer._disc_opt.load_state_dict(state["disc_optimizer"])
+    trainer._global_step, trainer._disc_step = state["global_step"], state["disc_step"]
+    replay = trainer._gen_replay_buffer._buffer
+    for key, value in state["replay"]["arrays"].items():
+        replay._arrays[key][...] = value.numpy()
+    replay._n_data, replay._idx = state["replay"]["n_data"], state["replay"]["idx"]
+    trainer.venv_wrapped.episode_rewards.extend(state["wrapped_returns"])
+    expert_rng.set_state(state["expert_rng"])
+
+
 def train_adversarial(
     config: AdversarialConfig,
     run: Run,
@@ -509,7 +572,8 @@ def train_adversarial(
 ) -> None:
     """Rounds of imitation's `AdversarialTrainer.train` (1.0.1, adversarial/common.py), without
     its own bar: a PPO rollout and update, then the discriminator steps; evaluations at rollout
-    starts (`EvaluateOnRollouts`) and after the last round."""
+    starts (`EvaluateOnRollouts`), each saving a checkpoint, and after the last round. A folder
+    holding a checkpoint resumes at the round after it (module doc: what differs)."""
     task = get_task(config.task)
     config = resolved(config, "airl" if algorithm is AIRL else "gail", task, run)
     check_ppo(config.ppo, config.total_steps)
@@ -520,18 +584,39 @@ def train_adversarial(
     trajectories = expert_trajectories(config, task)
     env = task.make_env()
     net = reward_net(config, task, env.observation_space, env.action_space)
+    expert_rng = torch.Generator().manual_seed(config.seed)
     steps = 0
     with tempfile.TemporaryDirectory() as folder:
         logger = library_logger(folder, TrainLog(run, lambda: steps, "GAIL/AIRL"))
-        trainer = make_trainer(config, task, algorithm, net, trajectories, logger, folder)
-        learner = trainer.gen_algo
-        bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
-        evaluations = Evaluations(config, task, run, bar)
-        trainer.gen_callback = CallbackList(
-            [trainer.gen_callback, EvaluateOnRollouts(evaluations, config.eval_every)]
+        trainer = make_trainer(
+            config, task, algorithm, net, trajectories, logger, folder, expert_rng
         )
-        run.begin()
-        for _ in range(config.total_steps // trainer.gen_train_timesteps):
+        learner = trainer.gen_algo
+        evaluated = None
+        if run.begin(resumable=True):  # the folder's checkpoint
+            state = load_checkpoint(run, None)
+            restore_ppo(learner, state["ppo"])
+            restore_adversarial(trainer, expert_rng, state["adversarial"])
+            evaluated = state["step"]
+        done = learner.num_timesteps
+        bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, done=done)
+        evaluations = Evaluations(config, task, run, bar)
+
+        def checkpoint(step: int) -> None:
+            parts = {
+                "ppo": ppo_state(learner),
+                "adversarial": adversarial_state(trainer, expert_rng),
+            }
+            save_checkpoint(run, step, None, parts)
+
+        trainer.gen_callback = CallbackList(
+            [
+                trainer.gen_callback,
+                EvaluateOnRollouts(evaluations, config.eval_every, checkpoint, evaluated),
+            ]
+        )
+        rounds = config.total_steps // trainer.gen_train_timesteps
+        for _ in range(done // trainer.gen_train_timesteps, rounds):
             trainer.train_gen(trainer.gen_train_timesteps)
             for _ in range(trainer.n_disc_updates_per_round):
                 with networks.training(trainer.reward_train):

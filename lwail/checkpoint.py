@@ -11,6 +11,10 @@ and the training env between two steps (`env_state`); the loop adds its own part
 learner (networks, optimizers, counters, generator), the replay buffer's filled rows, the reward
 source's state (`RewardSource.checkpoint`), its numpy generator.
 
+The PPO-based baselines (`baselines.imitation_methods`: GAIL, AIRL, GAIL on ICVF) save here too,
+at the evaluations that start their rollouts, but resume less exactly: their vectorized envs
+start new episodes (`baselines.common.ppo_state` says what else differs).
+
 Not saved, since the config rebuilds them as they were: the frozen encoder, the expert data,
 the evaluation env (every evaluation reseeds it) and LWAIL's cached embeddings (recomputed from
 the buffer, `WassersteinReward.restore`).
@@ -37,14 +41,17 @@ from lwail.runs import CHECKPOINT, Run, TrainStats
 FORMAT = 1
 
 
-def save_checkpoint(run: Run, step: int, stats_log: TrainStats, parts: dict[str, Any]) -> None:
+def save_checkpoint(
+    run: Run, step: int, stats_log: TrainStats | None, parts: dict[str, Any]
+) -> None:
     """The state after the evaluation at `step`: what every loop shares, and the loop's own
-    `parts` (names of its choosing, read back by `load_checkpoint`)."""
+    `parts` (names of its choosing, read back by `load_checkpoint`). `stats_log` is None where
+    a library's logger writes train.csv (SB3's PPO, `baselines.common.TrainLog`)."""
     state = {
         "format": FORMAT,
         "step": step,
         "run": run.state_dict(),
-        "train_stats": stats_log.state_dict(),
+        "train_stats": stats_log.state_dict() if stats_log is not None else None,
         "torch_rng": torch.get_rng_state(),
         "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_initialized() else None,
         **parts,
@@ -52,7 +59,7 @@ def save_checkpoint(run: Run, step: int, stats_log: TrainStats, parts: dict[str,
     write_with(run.out / CHECKPOINT, lambda tmp: torch.save(state, tmp))
 
 
-def load_checkpoint(run: Run, stats_log: TrainStats) -> dict[str, Any]:
+def load_checkpoint(run: Run, stats_log: TrainStats | None) -> dict[str, Any]:
     """The run folder's checkpoint, with the shared parts restored: the run's rows and wall
     time, the pending train.csv means, torch's global RNGs. The caller restores its own."""
     path = run.out / CHECKPOINT
@@ -65,7 +72,8 @@ def load_checkpoint(run: Run, stats_log: TrainStats) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise UserError(f"{path} is not a checkpoint this version reads; pass --force")
     run.load_state_dict(state["run"], state["step"])
-    stats_log.load_state_dict(state["train_stats"])
+    if stats_log is not None:
+        stats_log.load_state_dict(state["train_stats"])
     torch.set_rng_state(state["torch_rng"])
     if state["cuda_rng"] is not None:
         torch.cuda.set_rng_state_all(state["cuda_rng"])

@@ -6,8 +6,8 @@ Layout of `<out>/`:
   train.csv      training losses, one row per logging interval
   status.json    {"status": "running" | "complete" | "failed", "reason", "wall_time_s", "pid",
                  "host", "heartbeat" (rewritten at every evaluation), ...}
-  checkpoint.pt  the off-policy loop's and IQ-Learn's whole state at the last evaluation, until
-                 the run completes (`lwail.checkpoint`)
+  checkpoint.pt  the off-policy loop's, IQ-Learn's and GAIL/AIRL's state at the last
+                 evaluation, until the run completes (`lwail.checkpoint`)
   .lock          the writer's lock (`lwail.lock`)
   error.log      the traceback of a run that diverged or filled the disk (`lwail.methods.stop`)
 A reader treats a run as finished only when status.json says "complete"; one that says

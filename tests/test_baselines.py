@@ -220,7 +220,10 @@ def small_gail(tmp_path, hopper_expert, reward_net=None):
     run = Run(tmp_path / "run", "gail", {})
     logger = library_logger(str(tmp_path), TrainLog(run, lambda: 0, "test"))
     trajectories = expert_trajectories(config, task)
-    return make_trainer(config, task, GAIL, reward_net, trajectories, logger, str(tmp_path))
+    expert_rng = torch.Generator().manual_seed(0)
+    return make_trainer(
+        config, task, GAIL, reward_net, trajectories, logger, str(tmp_path), expert_rng
+    )
 
 
 def test_gail_discriminator_loss_falls_on_fixed_data(tmp_path, hopper_expert):

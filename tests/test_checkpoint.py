@@ -1,6 +1,7 @@
 """Reliability of a run folder: mid-run checkpoints and resuming from them (the resumed files are
-an uninterrupted run's, byte for byte but wall times), one writer per folder, interrupted runs
-read as such, and `--force` keeping the old run until the new one completes."""
+an uninterrupted run's, byte for byte but wall times; the PPO-based methods' keep every
+evaluation and the rows before the checkpoint), one writer per folder, interrupted runs read as
+such, and `--force` keeping the old run until the new one completes."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ import pytest
 import torch
 from helpers import run_cli
 
+import baselines.imitation_methods
 import baselines.iqlearn
 import baselines.pwil
 import lwail.trainer
@@ -301,3 +303,37 @@ def test_an_env_restored_from_its_state_steps_as_the_original(name):
         (a, *rest_a), (b, *rest_b) = copy.step(action)[:4], env.step(action)[:4]
         assert np.array_equal(a, b) and rest_a == rest_b
     assert copy.unwrapped.np_random.random() == env.unwrapped.np_random.random()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["gail", "airl", "gail-icvf"])
+def test_an_interrupted_ppo_run_resumes_from_its_last_evaluation(
+    tmp_path, monkeypatch, hopper_expert, name
+):
+    """The PPO-based methods resume from SB3's and imitation's state: every evaluation is there
+    once, the rows before the checkpoint are kept, but the envs restart their episodes, so the
+    numbers after it are not an uninterrupted run's."""
+    method = get_method(name)
+    config = method.config("smoke", task="hopper", seed=0)
+    whole = run_method(method, config, tmp_path / "whole", progress=False)
+
+    with monkeypatch.context() as patch:
+        interrupt_after(patch, baselines.imitation_methods, 500)  # the second evaluation
+        with pytest.raises(KeyboardInterrupt):
+            run_method(method, config, tmp_path / "cut", progress=False)
+    cut = tmp_path / "cut"
+    assert read_status(cut)["reason"] == "interrupted"
+    state = torch.load(cut / CHECKPOINT, weights_only=True)  # tensors and containers only
+    assert state["step"] == 500
+    before = {name: rows(cut / name) for name in ("curve.csv", "train.csv")}
+    assert [r["step"] for r in before["curve.csv"]] == ["0", "500"]
+
+    run_method(method, config, cut, progress=False)  # the same command again
+    status = read_status(cut)
+    assert status["status"] == "complete" and status["resumed_at_steps"] == [500]
+    for name, kept in before.items():
+        assert rows(cut / name)[: len(kept)] == kept, name
+    steps = lambda folder, name: [r["step"] for r in rows(folder / name)]  # noqa: E731
+    assert steps(cut, "curve.csv") == steps(whole, "curve.csv") == ["0", "500", "1000", "1500"]
+    assert steps(cut, "train.csv") == steps(whole, "train.csv")
+    assert not (cut / CHECKPOINT).exists()
