@@ -5,13 +5,14 @@
 #   (default 2, one core and one torch thread each). A rerun keeps complete runs.
 # Each task's data is made once in the data home (.cache/, not committed): 1M random transitions
 # and 10 stochastic episodes of the RL Zoo expert in ../shared (the release's rule then imitates
-# the best of them). Runs land in results/evidence/quick/ROW/TASK/seed0/, the console logs
-# (progress-bar frames dropped) in results/evidence/logs/. OUT=DIR writes elsewhere.
+# the best of them). Runs land in results/quick/evidence/quick/ROW/TASK/seed0/, the console
+# logs (progress-bar frames dropped) in results/quick/evidence/logs/. OUT=DIR writes elsewhere
+# (DIR/evidence/...). Off-policy and GAIL-type runs checkpoint: the same command resumes them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 LWAIL=${LWAIL:-.venv/bin/lwail}
 EXPERTS=${EXPERTS:-../shared/data/experts}
-OUT=${OUT:-results}
+OUT=${OUT:-results/quick}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 logs=$OUT/evidence/logs
 mkdir -p "$logs"

@@ -19,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = ("hopper", "halfcheetah", "walker2d", "ant")
-LOGS = (ROOT / "results" / "quick" / "evidence" / "logs", ROOT / "results" / "evidence" / "logs")
+LOGS = (ROOT / "results" / "quick" / "evidence" / "logs",)
 
 
 def final_and_best(run: Path) -> tuple[float, float, int, float]:
