@@ -35,6 +35,8 @@ def critic_gap(run: Path) -> str:
     """The critic's estimate, mean tanh f(expert) - mean tanh f(agent), at its first and last
     update: -2 is an agent the critic tells from the expert on every pair, 0 one it cannot.
     Blank for methods without LWAIL's critic."""
+    if not json.loads((run / "config.json").read_text())["method"].startswith("lwail"):
+        return ""  # WDAIL's critic logs the same key with the opposite sign and another scale
     with open(run / "train.csv") as f:
         rows = [r for r in csv.DictReader(f) if r.get("critic/wasserstein")]
     if not rows:
@@ -56,20 +58,33 @@ def ceiling(task: str, runs: list[Path]) -> str:
     return "?"
 
 
+def complete_runs(root: Path, task: str) -> dict[str, Path]:
+    """Row name -> the complete seed-0 run of `task` under `root` (`root/ROW/TASK/seed0`)."""
+    return {
+        s.parent.parent.parent.name: s.parent
+        for s in sorted(root.glob(f"*/{task}/seed0/status.json"))
+        if json.loads(s.read_text()).get("status") == "complete"
+    }
+
+
 def main(root: Path) -> None:
     for task in TASKS:
-        runs = sorted(
-            s.parent for s in root.glob(f"*/{task}/seed0/status.json")
-            if json.loads(s.read_text()).get("status") == "complete"
-        )  # fmt: skip
+        # Rows the grid has not run on a task yet are taken from the learning checks of
+        # results/quick/METHOD/TASK (Hopper's LWAIL and TD3), marked as such.
+        grid = complete_runs(root, task)
+        checks = complete_runs(ROOT / "results" / "quick", task)
+        found = grid | {
+            f"{row} (learning check)": run for row, run in checks.items() if row not in grid
+        }
+        runs = [found[row] for row in sorted(found)]
         if not runs:
             continue
         print(f"\n### {task} (expert: {ceiling(task, runs)})\n")
         print("| row | final (mean of last 3) | best (step) | wall | critic, first -> last |")
         print("| --- | --- | --- | --- | --- |")
-        for run in runs:
+        for row, run in sorted(found.items()):
             final, best, step, wall = final_and_best(run)
-            row, gap = run.parent.parent.name, critic_gap(run)
+            gap = critic_gap(run)
             print(f"| {row} | {final:.1f} | {best:.1f} ({step}) | {wall:.0f} min | {gap} |")
 
 
