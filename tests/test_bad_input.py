@@ -18,12 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from helpers import run_cli
+from helpers import d4rl_arrays, run_cli
 
 import lwail.runs
 from lwail.config import FIELD_BOUNDS
 from lwail.data import store
-from lwail.data.demos import transitions
 from lwail.data.random import collect_random
 from lwail.data.store import load_episodes, local_dataset_ids
 from lwail.errors import UserError
@@ -221,16 +220,7 @@ def minari_root(tmp_path, monkeypatch) -> Path:
 @pytest.fixture(scope="module")
 def random_arrays() -> dict[str, np.ndarray]:
     """300 random Hopper transitions as a D4RL-style file holds them."""
-    episodes = collect_random(HOPPER, 300, seed=0)
-    data = transitions(episodes)
-    return {
-        "observations": data.observations,
-        "next_observations": data.next_observations,
-        "actions": data.actions,
-        "rewards": np.concatenate([ep.rewards for ep in episodes]),
-        "terminals": data.terminals,
-        "timeouts": data.trajectory_ends & ~data.terminals,
-    }
+    return d4rl_arrays(collect_random(HOPPER, 300, seed=0))
 
 
 def import_npz(capsys, tmp_path: Path, arrays: dict[str, np.ndarray], name: str = "hop"):

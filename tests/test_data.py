@@ -9,6 +9,7 @@ import h5py
 import minari
 import numpy as np
 import pytest
+from helpers import d4rl_arrays
 
 from lwail.data import store
 from lwail.data.cli import register
@@ -212,20 +213,8 @@ def test_unknown_ids_say_what_exists_and_how_to_make_data(random_episodes, monke
 # --- imports -------------------------------------------------------------------------------
 
 
-def _flat(episodes: list[Episode]) -> dict[str, np.ndarray]:
-    data = transitions(episodes)
-    return {
-        "observations": data.observations,
-        "next_observations": data.next_observations,
-        "actions": data.actions,
-        "rewards": np.concatenate([ep.rewards for ep in episodes]),
-        "terminals": data.terminals,
-        "timeouts": data.trajectory_ends & ~data.terminals,
-    }
-
-
 def test_import_npz_and_hdf5_split_into_the_same_episodes(random_episodes, tmp_path):
-    arrays = _flat(random_episodes)
+    arrays = d4rl_arrays(random_episodes)
     np.savez(tmp_path / "hop.npz", **arrays)
     with h5py.File(tmp_path / "hop.hdf5", "w") as f:
         for key, value in arrays.items():
@@ -242,7 +231,7 @@ def test_import_npz_and_hdf5_split_into_the_same_episodes(random_episodes, tmp_p
 
 
 def test_import_splits_where_the_next_state_jumps(random_episodes, tmp_path):
-    arrays = _flat(random_episodes)
+    arrays = d4rl_arrays(random_episodes)
     del arrays["timeouts"]  # older D4RL files: resets show only as discontinuities
     np.savez(tmp_path / "old.npz", **arrays)
     _, episodes = import_file(HOPPER, tmp_path / "old.npz")
@@ -260,7 +249,7 @@ def test_import_splits_where_the_next_state_jumps(random_episodes, tmp_path):
     ],
 )
 def test_bad_import_files_are_refused(change, message, random_episodes, tmp_path):
-    arrays = _flat(random_episodes)
+    arrays = d4rl_arrays(random_episodes)
     change(arrays)
     np.savez(tmp_path / "bad.npz", **arrays)
     with pytest.raises(UserError, match=message):
@@ -421,7 +410,7 @@ def run_cli(*argv: str) -> int:
 
 def test_cli_random_import_and_list(random_episodes, tmp_path, capsys):
     assert run_cli("data", "random", "hopper", "--size", "150", "--seed", "4") == 0
-    np.savez(tmp_path / "hop file.npz", **_flat(random_episodes))
+    np.savez(tmp_path / "hop file.npz", **d4rl_arrays(random_episodes))
     assert run_cli("data", "import", "hopper", str(tmp_path / "hop file.npz")) == 0
     capsys.readouterr()
     assert run_cli("data", "list") == 0
