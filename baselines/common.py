@@ -319,6 +319,39 @@ def restore_ppo(learner: PPO, state: dict[str, Any]) -> None:
     np.random.set_state(("MT19937", key, rng["pos"], rng["has_gauss"], rng["gauss"]))
 
 
+def pending_logs(learner: PPO) -> dict[str, float]:
+    """The numbers SB3's logger holds for its next dump, as `TrainLog` writes them. Between two
+    rollouts of one `learn` they are the last update's losses, which SB3 dumps with the next
+    rollout's episode stats: a checkpoint there keeps them, so that its row is whole."""
+    return {
+        key: float(value)
+        for key, value in learner.logger.name_to_value.items()
+        if isinstance(value, numbers.Real) and not isinstance(value, bool)
+    }
+
+
+def restore_pending_logs(learner: PPO, logs: dict[str, float]) -> None:
+    for key, value in logs.items():
+        learner.logger.record(key, value)
+
+
+def learn_rollouts(
+    learner: PPO, total_steps: int, rollout_steps: int, callback: BaseCallback
+) -> None:
+    """One SB3 `learn` over the run's whole rollouts, floor(total_steps / rollout_steps) of
+    them, going on from the learner's step count (a resumed run's): with
+    reset_num_timesteps=False SB3 keeps its counters and measures its progress, hence the
+    learning-rate schedule, from the run's start; a fresh learner starts as with True. Then the
+    last update's losses are dumped (SB3 would with the next rollout)."""
+    budget = total_steps // rollout_steps * rollout_steps
+    learner.learn(
+        total_timesteps=budget - learner.num_timesteps,
+        callback=callback,
+        reset_num_timesteps=False,
+    )
+    learner.logger.dump(learner.num_timesteps)
+
+
 class TransitionVecEnv(VecEnvWrapper):
     """Store every env transition in `buffer` (the true s' of an episode's last step, from the
     info; time-limit ends are not terminal; the env's reward in `rewards`), keep the env's

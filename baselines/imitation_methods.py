@@ -50,6 +50,12 @@ BC's curve: `step` is the number of gradient batches done (imitation's own count
 train.csv). It is evaluated at batch 0 and then as often as the other methods at the run's
 scale, total_steps // eval_every times (20 at quick scale, 100 at paper scale; the only use BC
 makes of those two fields), evenly spread over its budget so that the last is at its end.
+
+BC keeps no checkpoint: an interrupted BC run starts over from batch 0 when the same command
+runs again, and its files are then an uninterrupted run's (tests/test_checkpoint.py). A whole
+BC run takes seconds to a minute (5 to 56 s at quick scale in results/quick), mostly its
+evaluations, and a resume could not be exact: `BC.train` starts a new shuffled epoch and its
+own batch count, hence its logging, at each call.
 """
 
 from __future__ import annotations
@@ -385,7 +391,8 @@ def finite_loss(
 
 def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
     """imitation's `BC.train` over the budget's epochs (module doc), evaluated on the schedule
-    of `evaluation_batches`; the curve's step is gradient batches."""
+    of `evaluation_batches`; the curve's step is gradient batches. No checkpoint: a rerun on
+    an interrupted run's folder starts over (module doc)."""
     task = get_task(config.task)
     own_budget = config.n_epochs is not None or config.n_batches is not None
     # a budget given by the scale or --set replaces imitation's whole, not one half of it

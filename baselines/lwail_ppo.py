@@ -9,12 +9,29 @@ buffer that holds just the critic's window, max(critic_starts, critic.update_eve
 the pairs so far, then an update every update_every env steps on exactly the pairs since. The
 paper gives no PPO settings for this ablation; PPO runs with SB3's defaults (`SB3_PPO`).
 PPO trains on whole rollouts only: floor(total_steps / rollout_steps) of them.
+
+Checkpoints: every evaluation at a rollout start, where every rollout before it has been
+learned from, rewrites `<out>/checkpoint.pt` (`lwail.checkpoint`, weights-only; not SB3's
+`save` zip, which only unpickling reads): the PPO policy and optimizer, its counters and recent
+episodes (`ppo_state`), and the last update's losses, not yet dumped (`pending_logs`); the
+critic, its optimizer, schedule and generator, the critic's window of recent transitions and
+the step count its schedule runs on (`PseudoRewardVecEnv.state_dict`); the curve and train
+rows; torch's and numpy's global RNGs. The same command resumes at the next rollout: the curve
+has every evaluation once, the rows before the checkpoint as they were, and the critic's
+pretraining and updates at the steps an uninterrupted run has them. What differs from an
+uninterrupted run: the VecEnv is rebuilt, so the episodes in progress at the checkpoint are cut
+(their returns never logged; their pairs so far stay in the critic's window) and every env
+starts a new one, its reset seeded seed + i as at the run's start; SB3's
+`time/iterations`, `time/fps` and `time/time_elapsed` in train.csv count from the resume.
+Every number after the checkpoint is therefore another draw of the same config, not the
+uninterrupted run's.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -30,10 +47,16 @@ from baselines.common import (
     TrainLog,
     TransitionVecEnv,
     check_ppo,
+    learn_rollouts,
     make_ppo,
     make_venv,
+    pending_logs,
+    ppo_state,
+    restore_pending_logs,
+    restore_ppo,
 )
 from lwail.buffer import ReplayBuffer
+from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import CriticConfig, EncoderConfig, RunConfig
 from lwail.errors import UserError
 from lwail.method import wasserstein_reward
@@ -83,8 +106,26 @@ class PseudoRewardVecEnv(TransitionVecEnv):
         if stats:
             self.on_update(step, stats)
 
+    def state_dict(self) -> dict[str, Any]:
+        """The critic's side: the transitions stored so far (its schedule's step), the window
+        of recent ones its next update may reach back into, the reward source's state (critic,
+        optimizer, schedule, generator; `WassersteinReward.checkpoint`)."""
+        return {
+            "steps": self.steps,
+            "buffer": self.buffer.state_dict(),
+            "reward": self.reward.checkpoint(self.buffer),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.steps = state["steps"]
+        self.buffer.load_state_dict(state["buffer"])
+        self.reward.restore(state["reward"], self.buffer)
+
 
 def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> None:
+    """LWAIL's critic and reward under one SB3 `learn`; evaluations at rollout starts
+    (`EvaluateOnRollouts`), each saving a checkpoint, and after the last rollout; a folder
+    holding a checkpoint resumes at the rollout after it (module doc: what differs)."""
     task = get_task(config.task)
     check_ppo(config.ppo, config.total_steps)
     if config.critic.update_every <= 0 or config.critic_starts <= 0:
@@ -102,7 +143,19 @@ def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> 
         make_venv(task, config.ppo.n_envs, config.seed), reward, buffer, on_update, config.device
     )
     learner = make_ppo(config.ppo, venv, config.seed, config.device)
-    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
+    learner.set_logger(
+        sb3_logger.Logger(None, [TrainLog(run, lambda: learner.num_timesteps, "PPO")])
+    )
+    evaluated = None
+    if run.begin(resumable=True):  # the folder's checkpoint
+        state = load_checkpoint(run, None)
+        restore_ppo(learner, state["ppo"])
+        restore_pending_logs(learner, state["pending_logs"])
+        venv.load_state_dict(state["pseudo_reward"])
+        evaluated = state["step"]
+    bar = Progress(
+        config.total_steps, f"{task.name} s{config.seed}", progress, done=learner.num_timesteps
+    )
     evaluations = Evaluations(
         config,
         task,
@@ -110,16 +163,21 @@ def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> 
         bar,
         scorer=lambda o, n: reward.evaluation_stats(o.to(config.device), n.to(config.device)),
     )
-    rollouts = config.total_steps // config.ppo.rollout_steps
-    learner.set_logger(
-        sb3_logger.Logger(None, [TrainLog(run, lambda: learner.num_timesteps, "PPO")])
+
+    def checkpoint(step: int) -> None:
+        parts = {
+            "ppo": ppo_state(learner),
+            "pending_logs": pending_logs(learner),
+            "pseudo_reward": venv.state_dict(),
+        }
+        save_checkpoint(run, step, None, parts)
+
+    learn_rollouts(
+        learner,
+        config.total_steps,
+        config.ppo.rollout_steps,
+        EvaluateOnRollouts(evaluations, config.eval_every, checkpoint, evaluated),
     )
-    run.begin()
-    learner.learn(
-        total_timesteps=rollouts * config.ppo.rollout_steps,
-        callback=EvaluateOnRollouts(evaluations, config.eval_every),
-    )
-    learner.logger.dump(learner.num_timesteps)  # the last update's losses
     evaluations.sb3(learner.num_timesteps, learner.policy)
     evaluations.finish()
 

@@ -23,6 +23,22 @@ LWAIL+PPO's (`TransitionVecEnv`, shared); its per-step reward does not fit, sinc
 step with the critic as it was before the update, WDAIL with the critic updated on that very
 rollout.
 
+Checkpoints (WDAIL, WDAIL on ICVF): every evaluation at a rollout start, where every rollout
+before it has been learned from, rewrites `<out>/checkpoint.pt` (`lwail.checkpoint`,
+weights-only; not SB3's `save` zip or VecNormalize's pickle, which only unpickling reads): the
+PPO policy and optimizer, its counters and recent episodes (`ppo_state`), and the last update's
+losses, not yet dumped (`pending_logs`); the critic, its Adam and generator, the rollout count
+that sets its warm-up and the observation freeze, the observation statistics and whether they
+still update (`CriticOnRollout.state_dict`); the curve and train rows; torch's and numpy's
+global RNGs. The same command resumes at the next rollout, and one `learn` goes on to the same
+budget, its learning rate decaying from where it was. The curve has every evaluation once and
+the rows before the checkpoint as they were. What differs from an uninterrupted run: the VecEnv
+is rebuilt, so the episodes in progress at the checkpoint are cut (their returns never
+logged) and every env starts a new one, its reset seeded seed + i as at the run's start (their
+first observations join the statistics, if these still update); SB3's `time/iterations`,
+`time/fps` and `time/time_elapsed` in train.csv count from the resume. Every number after the
+checkpoint is therefore another draw of the same config, not the uninterrupted run's.
+
 Deviations, all small: SB3's PPO value loss (vf_coef * MSE, unclipped) differs from the
 release's 0.5 * vf_coef * max(clipped, unclipped) squared error; the critic sees the executed
 (clipped) actions and states normalized by the statistics at update time (the release: the
@@ -35,7 +51,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -54,10 +70,16 @@ from baselines.common import (
     TransitionVecEnv,
     check_ppo,
     draw_indices,
+    learn_rollouts,
     make_ppo,
     make_venv,
+    pending_logs,
+    ppo_state,
+    restore_pending_logs,
+    restore_ppo,
 )
 from lwail.buffer import ReplayBuffer
+from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig
 from lwail.critic import gradient_penalty
 from lwail.data.demos import Demonstrations, demonstrations_for
@@ -208,6 +230,39 @@ class CriticOnRollout(BaseCallback):
         self.optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
         self.rollouts = 0
 
+    def state_dict(self) -> dict[str, Any]:
+        """The critic, its Adam and generator, the rollout count (its schedule), and the
+        generator's observation statistics that it reads and freezes (VecNormalize's running
+        mean and variance as tensors, not VecNormalize's pickle, and whether they still
+        update). Its buffer holds the last rollout only, which the next one overwrites."""
+        state: dict[str, Any] = {
+            "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "generator": self.generator.get_state(),
+            "rollouts": self.rollouts,
+        }
+        if self.normalizer is not None:
+            statistics = self.normalizer.obs_rms
+            state["obs_statistics"] = {
+                "mean": torch.from_numpy(statistics.mean.copy()),
+                "var": torch.from_numpy(statistics.var.copy()),
+                "count": float(statistics.count),
+                "updating": self.normalizer.training,
+            }
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.generator.set_state(state["generator"])
+        self.rollouts = state["rollouts"]
+        if self.normalizer is not None:
+            saved = state["obs_statistics"]
+            statistics = self.normalizer.obs_rms
+            statistics.mean, statistics.var = saved["mean"].numpy(), saved["var"].numpy()
+            statistics.count = saved["count"]
+            self.normalizer.training = saved["updating"]
+
     def critic_input(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> Tensor:
         """(N, D) critic inputs of raw transitions."""
         second = (
@@ -272,7 +327,10 @@ def check_config(config: WDAILConfig) -> None:
 
 
 def run_wdail(config: WDAILConfig, run: Run, progress: bool, encoder: nn.Module | None) -> None:
-    """WDAIL with the critic seeing `encoder`(raw s) (ICVF), or normalized states if None."""
+    """WDAIL with the critic seeing `encoder`(raw s) (ICVF), or normalized states if None.
+    Evaluations at rollout starts (`EvaluateOnRollouts`), each saving a checkpoint, and after
+    the last rollout; a folder holding a checkpoint resumes at the rollout after it (module
+    doc: what differs)."""
     task = get_task(config.task)
     check_config(config)
     demos = demonstrations_for(config, task)
@@ -299,20 +357,39 @@ def run_wdail(config: WDAILConfig, run: Run, progress: bool, encoder: nn.Module 
         seed=config.seed + 1,
     )
     learner = make_ppo(config.ppo, venv, config.seed, config.device, config.linear_lr_decay)
-    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress)
-    evaluations = Evaluations(
-        config, task, run, bar, obs_filter=normalizer.normalize_obs if normalizer else None
-    )
     learner.set_logger(
         sb3_logger.Logger(None, [TrainLog(run, lambda: learner.num_timesteps, "PPO")])
     )
-    rollouts = config.total_steps // config.ppo.rollout_steps
-    run.begin()
-    learner.learn(
-        total_timesteps=rollouts * config.ppo.rollout_steps,
-        callback=CallbackList([critic, EvaluateOnRollouts(evaluations, config.eval_every)]),
+    evaluated = None
+    if run.begin(resumable=True):  # the folder's checkpoint
+        state = load_checkpoint(run, None)
+        restore_ppo(learner, state["ppo"])
+        restore_pending_logs(learner, state["pending_logs"])
+        critic.load_state_dict(state["critic"])
+        evaluated = state["step"]
+    bar = Progress(
+        config.total_steps, f"{task.name} s{config.seed}", progress, done=learner.num_timesteps
     )
-    learner.logger.dump(learner.num_timesteps)  # the last update's losses
+    evaluations = Evaluations(
+        config, task, run, bar, obs_filter=normalizer.normalize_obs if normalizer else None
+    )
+
+    def checkpoint(step: int) -> None:
+        parts = {
+            "ppo": ppo_state(learner),
+            "pending_logs": pending_logs(learner),
+            "critic": critic.state_dict(),
+        }
+        save_checkpoint(run, step, None, parts)
+
+    learn_rollouts(
+        learner,
+        config.total_steps,
+        config.ppo.rollout_steps,
+        CallbackList(
+            [critic, EvaluateOnRollouts(evaluations, config.eval_every, checkpoint, evaluated)]
+        ),
+    )
     evaluations.sb3(learner.num_timesteps, learner.policy)
     evaluations.finish()
 

@@ -11,9 +11,11 @@ and the training env between two steps (`env_state`); the loop adds its own part
 learner (networks, optimizers, counters, generator), the replay buffer's filled rows, the reward
 source's state (`RewardSource.checkpoint`), its numpy generator.
 
-The PPO-based baselines (`baselines.imitation_methods`: GAIL, AIRL, GAIL on ICVF) save here too,
-at the evaluations that start their rollouts, but resume less exactly: their vectorized envs
-start new episodes (`baselines.common.ppo_state` says what else differs).
+The PPO-based baselines (GAIL, AIRL and GAIL on ICVF in `baselines.imitation_methods`, WDAIL
+and WDAIL on ICVF in `baselines.wdail`, LWAIL+PPO in `baselines.lwail_ppo`) save here too, at
+the evaluations that start their rollouts, but resume less exactly: their vectorized envs start
+new episodes (`baselines.common.ppo_state` says what else differs). BC saves none and starts
+over (`baselines.imitation_methods`).
 
 Not saved, since the config rebuilds them as they were: the frozen encoder, the expert data,
 the evaluation env (every evaluation reseeds it) and LWAIL's cached embeddings (recomputed from

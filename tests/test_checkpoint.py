@@ -1,7 +1,7 @@
 """Reliability of a run folder: mid-run checkpoints and resuming from them (the resumed files are
 an uninterrupted run's, byte for byte but wall times; the PPO-based methods' keep every
-evaluation and the rows before the checkpoint), one writer per folder, interrupted runs read as
-such, and `--force` keeping the old run until the new one completes."""
+evaluation and the rows before the checkpoint; BC starts over), one writer per folder,
+interrupted runs read as such, and `--force` keeping the old run until the new one completes."""
 
 from __future__ import annotations
 
@@ -19,13 +19,20 @@ import numpy as np
 import pytest
 import torch
 from helpers import run_cli
+from stable_baselines3.common.vec_env import VecNormalize
 
 import baselines.imitation_methods
 import baselines.iqlearn
+import baselines.lwail_ppo
 import baselines.pwil
+import baselines.wdail
 import lwail.trainer
+from baselines.common import make_venv
+from baselines.wdail import CriticOnRollout, state_features
+from lwail.buffer import ReplayBuffer
 from lwail.checkpoint import env_state, restore_env
 from lwail.config import OffPolicyConfig, scaled
+from lwail.data.demos import expert_demonstrations
 from lwail.errors import RunFailed, UserError
 from lwail.lock import FolderLock
 from lwail.methods import Method, get_method, run_method
@@ -305,20 +312,37 @@ def test_an_env_restored_from_its_state_steps_as_the_original(name):
     assert copy.unwrapped.np_random.random() == env.unwrapped.np_random.random()
 
 
+def logged(path: Path) -> list[tuple[str, list[str]]]:
+    """Each row's step and the columns it holds a value in."""
+    return [(r["step"], sorted(k for k, v in r.items() if v != "")) for r in rows(path)]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["gail", "airl", "gail-icvf"])
+@pytest.mark.parametrize(
+    ("name", "module"),
+    [
+        ("gail", baselines.imitation_methods),
+        ("airl", baselines.imitation_methods),
+        ("gail-icvf", baselines.imitation_methods),
+        ("wdail", baselines.wdail),  # one `learn`, the critic and VecNormalize's statistics
+        ("wdail-icvf", baselines.wdail),
+        ("lwail-ppo", baselines.lwail_ppo),  # LWAIL's critic schedule inside a VecEnv
+    ],
+)
 def test_an_interrupted_ppo_run_resumes_from_its_last_evaluation(
-    tmp_path, monkeypatch, hopper_expert, name
+    tmp_path, monkeypatch, hopper_expert, name, module
 ):
-    """The PPO-based methods resume from SB3's and imitation's state: every evaluation is there
-    once, the rows before the checkpoint are kept, but the envs restart their episodes, so the
-    numbers after it are not an uninterrupted run's."""
+    """The PPO-based methods resume from SB3's state and their reward's: every evaluation is
+    there once, the rows before the checkpoint are kept, every row logs what it would have,
+    but the envs restart their episodes, so the numbers after it are not an uninterrupted
+    run's."""
     method = get_method(name)
     config = method.config("smoke", task="hopper", seed=0)
     whole = run_method(method, config, tmp_path / "whole", progress=False)
+    assert not (whole / CHECKPOINT).exists()  # a complete run keeps none
 
     with monkeypatch.context() as patch:
-        interrupt_after(patch, baselines.imitation_methods, 500)  # the second evaluation
+        interrupt_after(patch, module, 500)  # the second evaluation
         with pytest.raises(KeyboardInterrupt):
             run_method(method, config, tmp_path / "cut", progress=False)
     cut = tmp_path / "cut"
@@ -335,5 +359,76 @@ def test_an_interrupted_ppo_run_resumes_from_its_last_evaluation(
         assert rows(cut / name)[: len(kept)] == kept, name
     steps = lambda folder, name: [r["step"] for r in rows(folder / name)]  # noqa: E731
     assert steps(cut, "curve.csv") == steps(whole, "curve.csv") == ["0", "500", "1000", "1500"]
-    assert steps(cut, "train.csv") == steps(whole, "train.csv")
+    # the same rows, each with its values: the last update's losses before the checkpoint,
+    # and the critic's updates at their steps, are not lost
+    assert logged(cut / "train.csv") == logged(whole / "train.csv")
+    updates = lambda folder: [r.get("critic/updates") for r in rows(folder / "train.csv")]  # noqa: E731
+    assert updates(cut) == updates(whole)  # WDAIL's and LWAIL's critic go on, not over
     assert not (cut / CHECKPOINT).exists()
+
+
+def test_wdail_critic_state_brings_back_the_observation_statistics(tmp_path, hopper_expert):
+    """VecNormalize's statistics and their freeze come back with WDAIL's critic: the resume
+    test's rows cannot show them, since the resumed envs restart."""
+    config = get_method("wdail").config("smoke")
+    task = get_task("hopper")
+
+    def critic_on_rollout(seed: int) -> CriticOnRollout:
+        normalizer = VecNormalize(make_venv(task, 1, seed), norm_obs=True, norm_reward=False)
+        return CriticOnRollout(
+            config=config.critic,
+            reward_form="exp",
+            demos=expert_demonstrations(task),
+            buffer=ReplayBuffer(task.obs_dim, task.act_dim, 8, "cpu"),
+            features=state_features(None, normalizer, "cpu"),
+            feature_dim=task.obs_dim,
+            normalizer=normalizer,
+            freeze_obs_norm_after=1,
+            run=Run(tmp_path / "run", "wdail", {}),
+            device="cpu",
+            seed=seed,
+        )
+
+    saved, fresh = critic_on_rollout(0), critic_on_rollout(1)
+    observations = np.random.default_rng(0).normal(3, 2, (50, task.obs_dim))
+    saved.normalizer.obs_rms.update(observations)
+    saved.normalizer.training, saved.rollouts = False, 4
+    torch.save(saved.state_dict(), tmp_path / "critic.pt")
+    fresh.load_state_dict(torch.load(tmp_path / "critic.pt", weights_only=True))
+    assert fresh.rollouts == 4 and not fresh.normalizer.training
+    assert fresh.normalizer.obs_rms.count == saved.normalizer.obs_rms.count
+    pairs = (observations[:5], np.zeros((5, task.act_dim)), observations[5:10])
+    x = saved.critic_input(*pairs)  # states through the statistics
+    assert torch.equal(fresh.critic_input(*pairs), x)
+    assert torch.equal(fresh.critic(x), saved.critic(x))
+    assert torch.equal(fresh.generator.get_state(), saved.generator.get_state())
+
+
+def test_an_interrupted_bc_run_starts_over_to_an_uninterrupted_runs_files(
+    tmp_path, monkeypatch, hopper_expert
+):
+    """BC keeps no checkpoint (a whole run takes seconds to a minute): the same command again
+    trains from batch 0, and its files are those of a run never interrupted."""
+    method = get_method("bc")
+    config = method.config("smoke", task="hopper", seed=0)
+    whole = run_method(method, config, tmp_path / "whole", progress=False)
+    log_eval = Run.log_eval
+
+    def log_then_stop(run: Run, row: dict) -> None:
+        log_eval(run, row)
+        if len(run.curve) == 2:  # the second evaluation
+            raise KeyboardInterrupt
+
+    cut = tmp_path / "cut"
+    with monkeypatch.context() as patch:
+        patch.setattr(Run, "log_eval", log_then_stop)
+        with pytest.raises(KeyboardInterrupt):
+            run_method(method, config, cut, progress=False)
+    assert read_status(cut)["reason"] == "interrupted" and len(rows(cut / "curve.csv")) == 2
+    assert not (cut / CHECKPOINT).exists()
+
+    run_method(method, config, cut, progress=False)  # the same command again
+    status = read_status(cut)
+    assert status["status"] == "complete" and "resumed_at_steps" not in status
+    same_files(whole, cut)
+    assert len(rows(cut / "curve.csv")) == 4
