@@ -17,9 +17,6 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 import torch
-from imitation.data.wrappers import RolloutInfoWrapper
-from imitation.policies.base import NormalizeFeaturesExtractor
-from imitation.util import networks
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter
@@ -80,8 +77,11 @@ class Evaluations:
         """Evaluate an SB3 policy's deterministic actions; its train/eval mode is restored after
         (BC's RunningNorm would otherwise stop updating once `predict` set eval mode)."""
         prepare = self.obs_filter or (lambda obs: obs)
-        with networks.evaluating(policy):
+        training = policy.training
+        try:
             return self(step, lambda obs: policy.predict(prepare(obs), deterministic=True)[0])
+        finally:
+            policy.set_training_mode(training)
 
     def finish(self) -> None:
         """End the run with the last evaluation as its result, at the true step count."""
@@ -194,17 +194,25 @@ def policy_kwargs(
         "activation_fn": ACTIVATIONS[activation],
     }
     if normalize_obs:
+        # only imitation's tuned GAIL/AIRL/BC set it; imitation is optional (imitation_optional)
+        from imitation.policies.base import NormalizeFeaturesExtractor
+        from imitation.util import networks
+
         kwargs["features_extractor_class"] = NormalizeFeaturesExtractor
         kwargs["features_extractor_kwargs"] = {"normalize_class": networks.RunningNorm}
     return kwargs
 
 
-def make_venv(task: Task, n_envs: int, seed: int) -> DummyVecEnv:
-    """`n_envs` copies of the task as imitation's `make_vec_env` wraps them (Monitor, then
-    RolloutInfoWrapper), in one process; env i's first reset is seeded seed + i."""
+def make_venv(
+    task: Task, n_envs: int, seed: int, outer: Callable[[gym.Env], gym.Env] | None = None
+) -> DummyVecEnv:
+    """`n_envs` copies of the task in one process, each in SB3's Monitor, then in `outer` if
+    given (imitation's trainers pass its RolloutInfoWrapper, as its `make_vec_env` does); env
+    i's first reset is seeded seed + i."""
 
     def make() -> gym.Env:
-        return RolloutInfoWrapper(Monitor(task.make_env()))
+        env = Monitor(task.make_env())
+        return outer(env) if outer is not None else env
 
     venv = DummyVecEnv([make] * n_envs)
     venv.seed(seed)

@@ -76,6 +76,7 @@ from imitation.algorithms.adversarial.airl import AIRL
 from imitation.algorithms.adversarial.common import AdversarialTrainer
 from imitation.algorithms.adversarial.gail import GAIL
 from imitation.data import rollout, types
+from imitation.data.wrappers import RolloutInfoWrapper
 from imitation.rewards.reward_nets import (
     BasicRewardNet,
     BasicShapedRewardNet,
@@ -508,7 +509,7 @@ def make_trainer(
     """imitation's GAIL or AIRL with its PPO generator on the task's VecEnv (resolved config);
     `expert_rng` draws expert batches where they are drawn with replacement (`expert_batches`)."""
     assert config.ppo.n_envs is not None and config.demo_batch_size is not None
-    venv = make_venv(task, config.ppo.n_envs, config.seed)
+    venv = make_venv(task, config.ppo.n_envs, config.seed, RolloutInfoWrapper)
     learner = make_ppo(config.ppo, venv, config.seed, config.device)
     if config.normalize_reward:
         reward_net = NormalizedRewardNet(reward_net, networks.RunningNorm)

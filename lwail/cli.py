@@ -70,9 +70,10 @@ def cmd_methods(args: argparse.Namespace) -> int:
     from lwail.config_docs import describe
 
     method = get_method(args.show)
+    config = method.config("paper")
     print(f"{method.name}: {method.description}")
     print(f"{method.config_class.__name__}, at the paper scale (set a field: --set KEY=VALUE)")
-    for row in describe(method.config("paper")):
+    for row in describe(config):
         print(f"{row.key}: {row.type} = {row.value}")
         if row.doc:
             print(f"    {row.doc}")
