@@ -37,12 +37,13 @@ from typing import Any, TextIO
 
 from lwail.errors import UserError
 from lwail.io import write_json
-from lwail.runs import read_status
+from lwail.runs import read_status, reporting_evaluations
 from lwail.suites import Trial, suite_root
 
 EXECUTORS = ("ray", "serial")
 RAY_TEMP_DIR = Path(os.environ.get("LWAIL_RAY_TMP") or f"/tmp/lwail-ray-{os.getuid()}")
-"""A local Ray instance's session files; short, since Ray's socket paths must fit 107 bytes."""
+"""Where a local Ray instance keeps its session files (RAY_TMPDIR); short, since Ray's socket
+paths must fit 107 bytes."""
 OBJECT_STORE_BYTES = 200 * 1024**2
 """Trials pass only small dicts through Ray; the default store would reserve 30% of memory."""
 RAYLET_WAIT_S = 120
@@ -141,10 +142,18 @@ def execute_trial(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def ray_trainable(config: dict[str, Any]) -> None:
-    """The Tune function trainable: one trial, its outcome reported once at the end."""
+    """The Tune function trainable: one trial, on the CPUs and GPUs Tune gave it (its torch
+    threads and device from them). Each evaluation is reported to Tune as the run logs it
+    (`"status": "running"` and the curve's numbers: step, return, normalized_score, ...), then
+    the trial's outcome, its last result."""
     from ray import tune
 
-    tune.report(execute_trial(config["trial"]))
+    granted = tune.get_context().get_trial_resources().required_resources
+    resources = Resources(cpus=granted.get("CPU", 1.0), gpus=granted.get("GPU", 0.0))
+    spec = {**config["trial"], "device": resources.device, "threads": resources.threads}
+    with reporting_evaluations(lambda values: tune.report({"status": "running", **values})):
+        outcome = execute_trial(spec)
+    tune.report(outcome)
 
 
 def _reason(exc: BaseException) -> str:
@@ -265,41 +274,41 @@ def copy_run(source: Path, trial: Trial, storage: Path) -> None:
     write_json(trial.out / "status.json", {**(read_status(source) or {}), "reused_from": origin})
 
 
-def _import_ray(refresh: bool) -> Any:
-    import ray
-
-    if refresh:
-        from ray._raylet import Config
-
-        Config.initialize("")
-    return ray
-
-
 def start_ray(
     address: str | None = None, num_cpus: int | None = None, num_gpus: int | None = None
 ) -> bool:
-    """Join the cluster at `address`, or start a local Ray instance set up for this machine;
-    True if this call connected (the caller shuts Ray down). An instance this process already
-    runs (a test's) is used as it is.
+    """Join the cluster at `address` (else at RAY_ADDRESS, as `ray.init` and Ray's CLI read
+    it), or start a local Ray instance set up for this machine; True if this call connected
+    (the caller shuts Ray down). An instance this process already runs (a test's) is used as it
+    is. `num_cpus` and `num_gpus` size a local instance; a cluster has its own.
 
     Local instance: no dashboard, no usage stats, a 200 MB object store, session files under
-    RAY_TEMP_DIR, a longer raylet wait, workers at normal priority, and token authentication with
-    a token made for this process and its children, so that Ray does not write
-    ~/.ray/auth_token. A user's own RAY_AUTH_* settings are left alone; joining a cluster with
-    RAY_AUTH_TOKEN (or _PATH) set turns token mode on, without which Ray would not send it."""
+    RAY_TEMP_DIR, a longer raylet wait, workers at normal priority (the last three through the
+    environment variables Ray's processes read: RAY_TMPDIR and Ray's own settings as
+    RAY_<name>), and token authentication with a token made for this process and its children,
+    so that Ray does not write ~/.ray/auth_token. A user's own RAY_AUTH_* settings are left
+    alone; joining a cluster with RAY_AUTH_TOKEN (or _PATH) set turns token mode on, without
+    which Ray would not send it. Ray reads RAY_AUTH_MODE when it is first imported: token mode
+    is its default (Ray 2.61), so only the token matters to a process that imported it
+    before."""
+    address = address or os.environ.get("RAY_ADDRESS")
+    if address and (num_cpus is not None or num_gpus is not None):
+        raise UserError(
+            f"--num-cpus sizes a local Ray instance; the cluster at {address!r} "
+            "(--address or RAY_ADDRESS) has its own"
+        )
     imported = sys.modules.get("ray")
     if imported is not None and imported.is_initialized():
         return False
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # Tune's legacy reporter: verbose=0 is quiet
     quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
-    # Ray reads RAY_AUTH_* into its config on import: set them first, and refresh the config
-    # (as Ray itself does when it turns token authentication on) if Ray is imported already.
     if address:
         # A token given by environment (the cluster's) is sent only in token mode.
         if not os.environ.get("RAY_AUTH_MODE") and any(os.environ.get(k) for k in AUTH_ENV):
             os.environ["RAY_AUTH_MODE"] = "token"
-        ray = _import_ray(refresh=imported is not None)
+        import ray
+
         try:
             ray.init(address=address, **quiet)
         except Exception as exc:
@@ -308,19 +317,17 @@ def start_ray(
     if not any(os.environ.get(k) for k in AUTH_ENV):
         os.environ["RAY_AUTH_MODE"] = "token"
         os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(32)
+    os.environ["RAY_TMPDIR"] = str(RAY_TEMP_DIR)
     os.environ.setdefault("RAY_raylet_start_wait_time_s", str(RAYLET_WAIT_S))
-    ray = _import_ray(refresh=imported is not None)
+    os.environ["RAY_worker_niceness"] = str(WORKER_NICENESS)  # noqa: SIM112 - Ray's own name
+    import ray
+
     try:
         ray.init(
             num_cpus=num_cpus,
             num_gpus=num_gpus,
             include_dashboard=False,
             object_store_memory=OBJECT_STORE_BYTES,
-            _temp_dir=str(RAY_TEMP_DIR),
-            _system_config={
-                "raylet_start_wait_time_s": RAYLET_WAIT_S,
-                "worker_niceness": WORKER_NICENESS,
-            },
             **quiet,
         )
     except Exception as exc:
@@ -382,7 +389,7 @@ def _run_ray(
     # Tune logs each trial error with its traceback; the progress line and status.json say it.
     logging.getLogger("ray.tune.execution.tune_controller").setLevel(logging.CRITICAL)
     logging.getLogger("ray.tune.tune").setLevel(logging.CRITICAL)
-    # Trials report once, at the end: an unfinished one has no metrics for Tune to fetch.
+    # A trial that fails before its first evaluation has no metrics for Tune to fetch.
     logging.getLogger("ray.tune.analysis.experiment_analysis").setLevel(logging.ERROR)
     try:
         from ray import tune

@@ -10,6 +10,9 @@ Layout of `<out>/`:
                  evaluation, until the run completes (`lwail.checkpoint`)
   .lock          the writer's lock (`lwail.lock`)
   error.log      the traceback of a run that diverged or filled the disk (`lwail.methods.stop`)
+  events.out.tfevents.*  TensorBoard's copy of curve.csv (as eval/<column>) and train.csv (its
+                 keys), appended as the rows come; a resumed run adds a file that hides what the
+                 interrupted one wrote after its checkpoint (`Run.events`)
 A reader treats a run as finished only when status.json says "complete"; one that says
 "running" while no process holds its lock was interrupted (`run_state`).
 """
@@ -20,13 +23,16 @@ import csv
 import io
 import json
 import math
+import numbers
 import os
 import platform
 import shutil
 import subprocess
 import time
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +40,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from torch import Tensor
+    from torch.utils.tensorboard import SummaryWriter
 
 from lwail.errors import UserError
 from lwail.io import write_json, write_text
@@ -131,6 +138,35 @@ run completes."""
 STAGED, OLD = ".new", ".old"
 """Suffixes of a `--force` rerun's folder beside the old run, and of the old run being swapped
 out."""
+EVENTS = "events.out.tfevents.*"
+"""TensorBoard's event files, as its SummaryWriter names them."""
+
+EvaluationListener = Callable[[dict[str, float]], None]
+_evaluation_listener: ContextVar[EvaluationListener | None] = ContextVar(
+    "evaluation_listener", default=None
+)
+
+
+@contextmanager
+def reporting_evaluations(listener: EvaluationListener) -> Iterator[None]:
+    """Hand `listener` the numbers of every evaluation a run logs in this context (this thread),
+    as it is logged: a Tune trial reports each one to Tune (`lwail.runner.ray_trainable`)."""
+    token = _evaluation_listener.set(listener)
+    try:
+        yield
+    finally:
+        _evaluation_listener.reset(token)
+
+
+def row_numbers(row: Mapping[str, Any]) -> dict[str, float]:
+    """A curve or train row's numbers but its step and wall time, as floats."""
+    return {
+        key: float(value)
+        for key, value in row.items()
+        if key not in ("step", "wall_time_s")
+        and isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+    }
 
 
 def read_status(out: Path) -> dict[str, Any] | None:
@@ -242,6 +278,7 @@ class Run:
         self.curve: list[dict[str, Any]] = []
         self.train: list[dict[str, Any]] = []
         self.resumed_at: list[int] = []
+        self._events: SummaryWriter | None = None
 
     def record_config(self, config: dict[str, Any]) -> None:
         """Replace the config to record, before `begin`: for methods that resolve defaults at
@@ -268,6 +305,8 @@ class Run:
         if not resuming:
             for stale in ("curve.csv", "train.csv", CHECKPOINT):
                 (self.out / stale).unlink(missing_ok=True)
+            for stale_events in self.out.glob(EVENTS):
+                stale_events.unlink()
             write_json(
                 self.out / "config.json",
                 {
@@ -320,16 +359,45 @@ class Run:
             },
         )
 
+    def events(self) -> SummaryWriter:
+        """The run's TensorBoard writer, opened with the first row it gets. A resumed run's
+        writes a new events file whose purge step hides the steps after the checkpoint's,
+        which the interrupted run may have written, as its CSVs are cut back to the checkpoint;
+        TensorBoard then shows every step once."""
+        if self._events is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            purge_step = self.resumed_at[-1] + 1 if self.resumed_at else None
+            self._events = SummaryWriter(str(self.out), purge_step=purge_step)
+        return self._events
+
+    def _close_events(self) -> None:
+        if self._events is not None:
+            self._events.close()
+            self._events = None
+
     def log_eval(self, row: dict[str, Any]) -> None:
-        """An evaluation's row into curve.csv; status.json's heartbeat with it."""
+        """An evaluation's row into curve.csv and TensorBoard (eval/<column>); status.json's
+        heartbeat with it; the listener of `reporting_evaluations`, if any, gets its numbers."""
         self.curve.append({**row, "wall_time_s": round(self.wall_time, 1)})
         write_text(self.out / "curve.csv", _csv(self.curve))
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
         self._status("running")
+        values = row_numbers(row)
+        for key, value in values.items():
+            self.events().add_scalar(f"eval/{key}", value, row["step"])
+        self.events().flush()  # an evaluation is on disk for TensorBoard as it is for the CSV
+        listener = _evaluation_listener.get()
+        if listener is not None:
+            listener({"step": row["step"], **values})
 
     def log_train(self, row: dict[str, Any]) -> None:
+        """A train.csv row (written with the next evaluation) and its numbers into TensorBoard,
+        tagged by their keys (`td3/critic_loss`)."""
         self.train.append(row)
+        for key, value in row_numbers(row).items():
+            self.events().add_scalar(key, value, row["step"])
 
     def state_dict(self) -> dict[str, Any]:
         """What a checkpoint keeps of the run: its curve and train rows, its wall time."""
@@ -351,6 +419,7 @@ class Run:
     def finish(self, **summary: Any) -> None:
         """Mark the run complete, drop its checkpoint (unless kept), put a forced rerun in the
         old run's place, release the folder."""
+        self._close_events()  # whole before status.json says complete
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
         self._status("complete", **summary)
@@ -378,7 +447,9 @@ class Run:
         self.release()
 
     def release(self) -> None:
-        """Let other processes have the folder (also when the process ends)."""
+        """Close the events file and let other processes have the folder (also when the process
+        ends)."""
+        self._close_events()
         self.lock.release()
 
 

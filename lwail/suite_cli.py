@@ -49,7 +49,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=["ray", "serial"],
         help="ray: every run a Ray Tune trial (default); serial: one by one in this process",
     )
-    p.add_argument("--address", help="join a running Ray cluster (auto, or HOST:PORT)")
+    p.add_argument(
+        "--address",
+        help="join a running Ray cluster (auto, or HOST:PORT; default: RAY_ADDRESS if set, "
+        "else a local instance)",
+    )
     p.add_argument("--num-cpus", type=positive_int, help="CPUs of a local Ray instance")
     p.add_argument(
         "--cpus-per-trial",

@@ -7,9 +7,14 @@ from __future__ import annotations
 import io
 import json
 import os
+import secrets
+import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -193,6 +198,15 @@ def test_suite_run_serial_from_the_command_line(capsys, tmp_path, fakes):
     assert "grid/smoke/fake/hopper/seed1" in out and "complete" in out and "failed" in out
 
 
+def test_local_ray_options_are_refused_beside_a_cluster_address(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:1")  # as Ray's tools read it: no --address
+    path = write_suite(tmp_path, "joined", [("TD3", "td3", "")], seeds="0")
+    args = ["suite", "run", str(path), "--num-cpus", "2", "--out", str(tmp_path / "res")]
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--num-cpus sizes a local Ray instance; the cluster at '127.0.0.1:1'" in err
+
+
 # --- a real Ray instance -------------------------------------------------------------------
 
 QUICK_TD3 = "options = { total_steps = 600, eval_every = 300 }"
@@ -334,3 +348,78 @@ def test_the_demo_refuses_a_missing_expert_and_writes_nothing(capsys, tmp_path):
     )
     assert code == 2 and err.count("\n") == 1 and "no expert policy at" in err
     assert not (tmp_path / "r").exists()
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def wait_for_output(process: subprocess.Popen, text: str, timeout: float) -> None:
+    """Read `process`'s stdout until a line holds `text` (then keep draining it, so that the
+    process never blocks on a full pipe)."""
+    seen = threading.Event()
+    lines: list[str] = []
+
+    def read() -> None:
+        for line in process.stdout:
+            lines.append(line)
+            if text in line:
+                seen.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    if not seen.wait(timeout):
+        raise AssertionError(f"no {text!r} after {timeout} s:\n{''.join(lines)[-2000:]}")
+
+
+@pytest.mark.slow
+def test_a_suite_joins_a_running_cluster_and_reports_each_evaluation_to_tune(tmp_path):
+    """A cluster as a user starts one (`ray start --head`, on loopback); the runner, given no
+    --address, joins it through RAY_ADDRESS; Tune gets every evaluation as the run logs it."""
+    port = free_port()
+    env = {
+        **os.environ,
+        "RAY_AUTH_TOKEN": secrets.token_hex(32),  # the cluster's secret, so nothing in ~/.ray
+        "RAY_USAGE_STATS_ENABLED": "0",
+        "RAY_worker_niceness": "0",  # beside the other tests' work, not starved at 15
+    }
+    session = tempfile.mkdtemp(prefix="lwail-head-")  # short: Ray's socket paths fit 107 bytes
+    # The ray CLI beside this interpreter; a session of its own, so that the cluster's
+    # processes (fate-sharing with the `--block`ing head) are stopped by their group alone:
+    # `ray stop` would stop every Ray instance on the machine.
+    head = subprocess.Popen(
+        [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block",
+         "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", "1",
+         "--include-dashboard", "false", "--disable-usage-stats", "--temp-dir", session],
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )  # fmt: skip
+    try:
+        wait_for_output(head, "Ray runtime started", 120)
+        path = write_suite(tmp_path, "joined", [("TD3", "td3", QUICK_TD3)], seeds="0")
+        storage = tmp_path / "res"
+        runner = subprocess.run(
+            [sys.executable, "-m", "lwail.cli", "suite", "run", str(path), "--out", str(storage)],
+            env={**env, "RAY_ADDRESS": f"127.0.0.1:{port}"},
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        head.wait(timeout=60)
+        shutil.rmtree(session, ignore_errors=True)
+    assert runner.returncode == 0, runner.stdout + runner.stderr
+    assert "1 trials: 1 complete (0 already, 0 reused, 1 new)" in runner.stdout
+    curve = pd.read_csv(storage / "joined/smoke/td3/hopper/seed0/curve.csv")
+    [results] = storage.glob("joined/smoke/_tune/*/*/result.json")
+    reports = [json.loads(line) for line in results.read_text().splitlines()]
+    assert [r["status"] for r in reports] == ["running"] * len(curve) + ["complete"]
+    assert [r["step"] for r in reports[:-1]] == curve["step"].tolist() == [0, 300, 600]
+    scores = [r["normalized_score"] for r in reports[:-1]]
+    assert scores == pytest.approx(curve["normalized_score"].tolist())
