@@ -55,11 +55,11 @@ from baselines.common import (
     restore_pending_logs,
     restore_ppo,
 )
+from lwail.algorithm import wasserstein_reward
 from lwail.buffer import ReplayBuffer
 from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import CriticConfig, EncoderConfig, RunConfig
 from lwail.errors import UserError
-from lwail.method import wasserstein_reward
 from lwail.methods import Method, register
 from lwail.progress import Progress
 from lwail.rewards import WassersteinReward

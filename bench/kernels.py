@@ -210,7 +210,7 @@ def seed_scoring(
         stored = buffers.add(obs, np.zeros((seeds, 3)), np.zeros(seeds), obs, [False] * seeds)
         rewards.observe(index, *stored)
     generators = [torch.Generator().manual_seed(k) for k in range(seeds)]
-    batches = [buffers.sample(256, generators, learned=False) for _ in range(20)]
+    batches = [buffers.sample(256, generators) for _ in range(20)]
 
     def seed_by_seed() -> None:
         for batch in batches:

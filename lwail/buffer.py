@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
 from torch import Tensor
 
 from lwail.td3 import Batch
-
-RewardFn = Callable[[Tensor, Tensor], Tensor]
-"""(B, obs) states, (B, obs) next states -> (B,) rewards: how a learner scores a transition."""
 
 
 def to_device(array: np.ndarray, device: torch.device) -> Tensor:
@@ -26,13 +23,13 @@ def to_device(array: np.ndarray, device: torch.device) -> Tensor:
 class ReplayBuffer:
     """A ring buffer of (s, a, r, s', terminated).
 
-    `rewards` holds the env's true reward. A learner on a learned reward samples with
-    `reward_fn`, which scores the sampled pairs with the current reward model: the same numbers
-    as relabelling the whole buffer after every reward update (`relabel`), since the reward is
-    a pure function of (s, s') between updates, at a cost that does not grow with the buffer.
+    `rewards` holds the env's true reward. A learner on a learned reward scores each sampled
+    batch with the current reward model (`lwail.rewards`): the same numbers as relabelling the
+    whole buffer after every reward update, since the reward is a pure function of (s, s')
+    between updates, at a cost that does not grow with the buffer.
 
     A transition is one row of one (capacity, width) tensor, and `obs`, `actions`, `next_obs`,
-    `rewards`, `terminated` and `learned_rewards` are column views of it: storing is one copy
+    `rewards` and `terminated` are column views of it: storing is one copy
     and sampling one gather, whatever the number of fields. The loop stores and samples at every
     env step, so what it costs the host bounds the rate on a GPU (bench/host_ceiling.py).
     """
@@ -60,7 +57,6 @@ class ReplayBuffer:
             self.next_obs,
             self.rewards,
             self.terminated,
-            self.learned_rewards,
         ) = columns(self.storage, obs_dim, act_dim)
         self.size = 0
         self.position = 0
@@ -109,34 +105,13 @@ class ReplayBuffer:
         )
         return self.obs[index], self.next_obs[index]
 
-    def sample(
-        self,
-        batch_size: int,
-        generator: torch.Generator,
-        reward_fn: RewardFn | None = None,
-        learned: bool = False,
-    ) -> Batch:
-        """A uniform sample, its rewards from `reward_fn` if given, else the stored learned
-        rewards (`learned=True`) or the env's."""
+    def sample(self, batch_size: int, generator: torch.Generator) -> Batch:
+        """A uniform sample with the env's rewards."""
         index = torch.randint(0, self.size, (batch_size,), generator=generator, device=self.device)
-        obs, actions, next_obs, env_rewards, terminated, stored = columns(
+        obs, actions, next_obs, rewards, terminated = columns(
             self.storage.index_select(0, index), self.obs_dim, self.act_dim
         )
-        if reward_fn is not None:
-            with torch.no_grad():
-                rewards = reward_fn(obs, next_obs)
-        else:
-            rewards = stored if learned else env_rewards
         return Batch(obs, actions, rewards, next_obs, terminated, index)
-
-    def relabel(self, reward_fn: RewardFn, chunk: int = 65536) -> None:
-        """Recompute every stored transition's learned reward (the straightforward path)."""
-        with torch.no_grad():
-            for start in range(0, self.size, chunk):
-                stop = min(start + chunk, self.size)
-                self.learned_rewards[start:stop] = reward_fn(
-                    self.obs[start:stop], self.next_obs[start:stop]
-                )
 
 
 class SeedBuffers:
@@ -163,7 +138,7 @@ class SeedBuffers:
         # seed k's row i is row k * capacity + i of the flattened storage
         self.flat_storage = self.storage.view(count * capacity, -1)
         self.seed_offsets = torch.arange(count, device=self.device)[:, None] * capacity
-        self.obs, _, self.next_obs, *_ = columns(self.storage, obs_dim, act_dim)
+        self.obs, _, self.next_obs, _, _ = columns(self.storage, obs_dim, act_dim)
 
     @property
     def position(self) -> int:
@@ -187,11 +162,9 @@ class SeedBuffers:
             buffer.advance()
         return self.obs[:, i], self.next_obs[:, i]
 
-    def sample(
-        self, batch_size: int, generators: Sequence[torch.Generator], learned: bool = False
-    ) -> Batch:
+    def sample(self, batch_size: int, generators: Sequence[torch.Generator]) -> Batch:
         """Seed k's uniform sample of its buffer, drawn with `generators[k]` as its buffer's
-        `sample` draws it, as row k of a (K, B, ...) batch; rewards as in `ReplayBuffer.sample`."""
+        `sample` draws it, as row k of a (K, B, ...) batch, with the env's rewards."""
         size = self.buffers[0].size
         index = torch.stack(
             [
@@ -201,27 +174,25 @@ class SeedBuffers:
         )
         # index_select: less host time per call than advanced indexing
         rows = self.flat_storage.index_select(0, (index + self.seed_offsets).view(-1))
-        obs, actions, next_obs, env_rewards, terminated, stored = columns(
+        obs, actions, next_obs, rewards, terminated = columns(
             rows.view(*index.shape, -1), self.obs_dim, self.act_dim
         )
-        rewards = stored if learned else env_rewards
         return Batch(obs, actions, rewards, next_obs, terminated, index)
 
 
 def row_width(obs_dim: int, act_dim: int) -> int:
-    """A stored transition's width; its columns: obs | action | next obs | reward, terminated,
-    learned reward."""
-    return 2 * obs_dim + act_dim + 3
+    """A stored transition's width; its columns: obs | action | next obs | reward, terminated."""
+    return 2 * obs_dim + act_dim + 2
 
 
 def columns(
     rows: Tensor, obs_dim: int, act_dim: int
-) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
     """The fields of (..., width) rows, as views: obs, actions, next obs, env rewards,
-    terminated, learned rewards."""
-    obs, actions, next_obs, scalars = rows.split([obs_dim, act_dim, obs_dim, 3], dim=-1)
-    rewards, terminated, learned_rewards = scalars.unbind(-1)
-    return obs, actions, next_obs, rewards, terminated, learned_rewards
+    terminated."""
+    obs, actions, next_obs, scalars = rows.split([obs_dim, act_dim, obs_dim, 2], dim=-1)
+    rewards, terminated = scalars.unbind(-1)
+    return obs, actions, next_obs, rewards, terminated
 
 
 def transition_rows(
@@ -231,8 +202,8 @@ def transition_rows(
     next_obs: np.ndarray,
     terminated: Sequence[bool],
 ) -> np.ndarray:
-    """(N, width) float32 rows of N transitions; the learned reward is 0 until a learner on the
-    eager path scores it."""
+    """(N, width) float32 rows of N transitions."""
     flags = np.asarray(terminated)[:, None]
-    scalars = [rewards[:, None], flags, np.zeros((len(obs), 1))]
-    return np.concatenate([obs, actions, next_obs, *scalars], axis=1, dtype=np.float32)
+    return np.concatenate(
+        [obs, actions, next_obs, rewards[:, None], flags], axis=1, dtype=np.float32
+    )

@@ -90,9 +90,6 @@ class OffPolicyConfig(RunConfig):
     float32, the paper's; 'high' uses TF32 on GPUs that have it; 'medium' also rounds the
     products to bfloat16 (float32 sums) on CPUs with AMX or AVX512-BF16, about 3x faster
     256-wide matmuls. Opt-in: results then differ beyond float tolerance (`make bench`)."""
-    relabel: Literal["lazy", "eager"] = "lazy"
-    """How learned rewards follow the reward model: 'lazy' scores each sampled batch with the
-    current model; 'eager' relabels the whole buffer after every update. Same numbers."""
 
 
 @dataclass(frozen=True)
@@ -123,7 +120,7 @@ class LWAILConfig(OffPolicyConfig, EncoderConfig):
     critic: CriticConfig = field(default_factory=CriticConfig)
     cache_embeddings: bool = True
     """Keep phi(s), phi(s') of every stored transition (frozen encoders; 2 x 256 floats per
-    transition) so that lazy relabelling scores a batch without re-encoding it."""
+    transition) so that a replay batch is scored without re-encoding it."""
 
 
 SCALES: dict[str, dict[str, Any]] = {
@@ -168,28 +165,48 @@ SCALES: dict[str, dict[str, Any]] = {
 
 
 def with_overrides(config: Any, overrides: dict[str, Any]) -> Any:
-    """`dataclasses.replace` with dotted keys into nested configs; unknown keys are skipped only
-    if the config has no such field at all (scales list fields of several methods)."""
+    """`dataclasses.replace` with dotted keys into nested configs; an unknown key is refused."""
     top: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {}
     names = {f.name for f in dataclasses.fields(config)}
     for key, value in overrides.items():
         head, _, rest = key.partition(".")
         if head not in names:
-            continue
+            raise UserError(
+                f"{type(config).__name__} has no field {head!r}; its fields: "
+                + ", ".join(sorted(names))
+            )
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
             top[head] = value
     for head, sub in nested.items():
-        top[head] = with_overrides(getattr(config, head), sub)
+        section = getattr(config, head)
+        if not dataclasses.is_dataclass(section):
+            raise UserError(
+                f"{head} is a value, not a section: {head}.{next(iter(sub))} is unknown"
+            )
+        top[head] = with_overrides(section, sub)
     return dataclasses.replace(config, **top)
 
 
 def scaled(config: Any, scale: str) -> Any:
     """The config with the scale's budgets applied and `scale` recorded."""
     choose("scale", scale, tuple(SCALES))
-    return with_overrides(config, {**SCALES[scale], "scale": scale})
+    # a scale lists the budgets of every method; this config takes those it has
+    budgets = {k: v for k, v in SCALES[scale].items() if has_field(config, k)}
+    return with_overrides(config, {**budgets, "scale": scale})
+
+
+def has_field(config: Any, key: str) -> bool:
+    """Whether the dotted `key` names a field of `config` or of its nested configs."""
+    for name in key.split("."):
+        if not dataclasses.is_dataclass(config) or name not in {
+            f.name for f in dataclasses.fields(config)
+        }:
+            return False
+        config = getattr(config, name)
+    return True
 
 
 MAX_BUDGET = 10**9

@@ -237,11 +237,6 @@ class ICVF(nn.Module):
             )
         return info
 
-    def value(self, s: Tensor, s_plus: Tensor, z: Tensor) -> Tensor:
-        """Ensemble-mean V(s, s+, z), for inspection and tests."""
-        with torch.no_grad():
-            return torch.stack([m(s, s_plus, z) for m in self.members]).mean(0)
-
 
 def train_icvf(
     observations: np.ndarray,

@@ -57,7 +57,7 @@ def register(method: Method) -> Method:
 
 def all_methods() -> dict[str, Method]:
     import baselines  # noqa: F401 - registers the baselines
-    import lwail.method  # noqa: F401 - registers LWAIL
+    import lwail.algorithm  # noqa: F401 - registers LWAIL
 
     return METHODS
 

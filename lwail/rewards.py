@@ -17,6 +17,7 @@ from torch import Tensor, nn
 
 from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
+from lwail.contrastive import CURLEncoder
 from lwail.critic import Critic, StackedCritics, critic_loss, pseudo_reward
 from lwail.encoders import embed
 from lwail.io import write_with
@@ -55,6 +56,11 @@ class RewardSource(Protocol):
         """Go on from `checkpoint`'s state, `buffer` already restored."""
         ...
 
+    def save(self, out: Path) -> None:
+        """At the end of the run, write into its folder what the report reads of the reward
+        (LWAIL: the critic); nothing for the env's reward."""
+        ...
+
 
 class EnvReward:
     """TD3 on the true reward (Table 10, first row)."""
@@ -80,6 +86,9 @@ class EnvReward:
         return {}
 
     def restore(self, state: dict[str, Any], buffer: ReplayBuffer) -> None:
+        pass
+
+    def save(self, out: Path) -> None:
         pass
 
 
@@ -139,9 +148,9 @@ class WassersteinReward:
         self.phi_obs: Tensor | None = None
         self.phi_next_obs: Tensor | None = None
         # An encoder trained during RL (CURL) is re-applied at every scoring: no cache.
-        self.online_update = getattr(encoder, "auxiliary_update", None)
+        self.online_encoder = encoder if isinstance(encoder, CURLEncoder) else None
         self.online_stats: list[dict[str, float]] = []
-        if cache_capacity and self.online_update is None:
+        if cache_capacity and self.online_encoder is None:
             self.phi_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
             self.phi_next_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
             # each stored transition's reward and the critic version it was scored with
@@ -196,7 +205,7 @@ class WassersteinReward:
 
     def after_step(self, step: int, buffer: ReplayBuffer) -> dict[str, float]:
         c = self.config
-        if self.online_update is not None and step >= self.learning_starts:
+        if self.online_encoder is not None and step >= self.learning_starts:
             self.online_stats.append(self._online_step(buffer))
         if step == self.learning_starts:
             return self._with_online_stats(
@@ -208,12 +217,12 @@ class WassersteinReward:
 
     def _online_step(self, buffer: ReplayBuffer) -> dict[str, float]:
         """One auxiliary step of an online encoder (CURL) on a replay batch of states."""
-        assert self.online_update is not None
-        size = int(self.encoder.batch_size)
+        assert self.online_encoder is not None
+        size = self.online_encoder.batch_size
         index = torch.randint(
             0, buffer.size, (size,), generator=self.generator, device=buffer.device
         )
-        return self.online_update(buffer.obs[index], self.generator)
+        return self.online_encoder.auxiliary_update(buffer.obs[index], self.generator)
 
     def _with_online_stats(self, info: dict[str, float]) -> dict[str, float]:
         """Critic stats plus the online encoder's, averaged since the last critic update."""
@@ -262,8 +271,8 @@ class WassersteinReward:
         if self.caches_embeddings:
             state["cached_reward"] = self.cached_reward[: buffer.size].clone()
             state["scored_by"] = self.scored_by[: buffer.size].clone()
-        if self.online_update is not None:
-            state["encoder"] = self.encoder.training_state()
+        if self.online_encoder is not None:
+            state["encoder"] = self.online_encoder.training_state()
         return state
 
     def restore(self, state: dict[str, Any], buffer: ReplayBuffer) -> None:
@@ -280,8 +289,8 @@ class WassersteinReward:
                 self.observe(i, buffer.obs[i : i + 1], buffer.next_obs[i : i + 1])
             self.cached_reward[: buffer.size] = state["cached_reward"]
             self.scored_by[: buffer.size] = state["scored_by"]
-        if self.online_update is not None:
-            self.encoder.load_training_state(state["encoder"])
+        if self.online_encoder is not None:
+            self.online_encoder.load_training_state(state["encoder"])
 
     def save(self, out: Path) -> None:
         """The final critic as `out/critic.pt` (a state dict; the report's heat map reads it)."""

@@ -56,7 +56,7 @@ def train_off_policy(
 ) -> TD3:
     """Train TD3 for `config.total_steps` env steps on `reward`; log into `run`.
 
-    `watch` (benchmarks) times the loop's parts: env, act, reward, critic, relabel, td3.
+    `watch` (benchmarks) times the loop's parts: env, act, reward, critic, td3.
     `env_wrapper` wraps the training env only (never the evaluation env): PWIL's wrapper
     replaces the reward by its own and keeps the true one in `info[TRUE_REWARD]`, which the
     logged training episode returns then count. `on_evaluation(step, stats, agent)` runs after
@@ -227,7 +227,6 @@ def train_seeds(
     config = configs[0]
     task = get_task(config.task)
     device = torch.device(config.device)
-    eager = rewards[0].learned and config.relabel == "eager"
     capacity = min(config.td3.buffer_size, config.total_steps)
     buffers = SeedBuffers(len(configs), task.obs_dim, task.act_dim, capacity, device)
     sources = SeedRewards(rewards)
@@ -279,14 +278,13 @@ def train_seeds(
     for step in range(done + 1, config.total_steps + 1):
         watch.step(step)
         actions = choose_actions(seeds, step, agents, device, max_action, watch)
-        collect(seeds, buffers, sources, step, actions, eager, watch)
+        collect(seeds, buffers, sources, step, actions, watch)
         for seed in seeds:
-            update_reward(seed, step, eager, watch)
+            update_reward(seed, step, watch)
         if step >= config.learning_starts:
             with watch("reward"):
-                batch = buffers.sample(config.td3.batch_size, agents.generators, learned=eager)
-                if not eager:
-                    batch = dataclasses.replace(batch, rewards=sources.batch_rewards(batch))
+                batch = buffers.sample(config.td3.batch_size, agents.generators)
+                batch = dataclasses.replace(batch, rewards=sources.batch_rewards(batch))
             with watch("td3"):
                 infos = agents.update(batch)
             mean_rewards = batch.rewards.mean(-1)
@@ -304,9 +302,7 @@ def train_seeds(
             bar.advance_to(step)
     bar.close()
     for seed, stats in zip(seeds, last, strict=True):
-        save = getattr(seed.reward, "save", None)
-        if save is not None:
-            save(seed.run.out)
+        seed.reward.save(seed.run.out)
         seed.run.finish(
             final_return=stats["return"],
             final_normalized_score=stats["normalized_score"],
@@ -378,7 +374,6 @@ def collect(
     sources: SeedRewards,
     step: int,
     actions: Sequence[np.ndarray],
-    eager: bool,
     watch: Stopwatch,
 ) -> None:
     """One env step of every seed with its action: store the K transitions (one write), let the
@@ -397,10 +392,6 @@ def collect(
         next_obs,
         [outcome[2] for outcome in outcomes],
     )
-    if eager:  # the straightforward path: score each transition as it is collected
-        for k, seed in enumerate(seeds):
-            pair = obs_t[k : k + 1], next_obs_t[k : k + 1]
-            seed.buffer.learned_rewards[index] = seed.reward.pair_rewards(*pair)[0]
     with watch("reward"):
         sources.observe(index, obs_t, next_obs_t)
     for seed, (obs, env_reward, terminated, truncated, info) in zip(seeds, outcomes, strict=True):
@@ -412,17 +403,14 @@ def collect(
             seed.obs, _ = seed.env.reset()
 
 
-def update_reward(seed: Seed, step: int, eager: bool, watch: Stopwatch) -> None:
+def update_reward(seed: Seed, step: int, watch: Stopwatch) -> None:
     """The seed's reward source updates itself when due (LWAIL: the critic, every
-    `update_every` steps); the eager path then relabels the whole buffer."""
+    `update_every` steps)."""
     with watch("critic"):
         update_info = seed.reward.after_step(step, seed.buffer)
     if update_info:
         check_finite(update_info, step, "critic update")
         seed.run.log_train({"step": step, **update_info})
-        if eager:
-            with watch("relabel"):
-                seed.buffer.relabel(seed.reward.pair_rewards)
 
 
 def mean_stats(stats: Sequence[dict[str, float]]) -> dict[str, float]:

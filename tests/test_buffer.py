@@ -39,23 +39,6 @@ def test_sampled_fields_are_the_stored_transitions_and_the_ring_keeps_the_newest
     torch.testing.assert_close(recent_next, recent_obs + 1000.0)
 
 
-def test_relabelling_fills_the_learned_rewards_and_leaves_the_env_rewards():
-    buffer = ReplayBuffer(3, 2, capacity=16, device="cpu")
-    for i in range(5):
-        buffer.add(*transition(i))
-    buffer.relabel(lambda obs, next_obs: obs[:, 0] - next_obs[:, 2], chunk=2)
-    generator = torch.Generator().manual_seed(1)
-    learned = buffer.sample(32, generator, learned=True)
-    env = buffer.sample(32, generator.manual_seed(1))
-    assert learned.index is not None and torch.equal(learned.index, env.index)
-    slots = learned.index.to(torch.float32)
-    # obs[0] = i, next_obs[2] = -i + 1000: the learned reward is 2i - 1000, the env's 10i
-    torch.testing.assert_close(learned.rewards, 2 * slots - 1000.0)
-    torch.testing.assert_close(env.rewards, 10 * slots)
-    scored = buffer.sample(32, generator.manual_seed(1), reward_fn=lambda o, n: o[:, 1])
-    torch.testing.assert_close(scored.rewards, slots + 0.5)
-
-
 def test_seed_buffers_store_each_seeds_rows_and_sample_as_each_buffer_would():
     buffers = SeedBuffers(3, 3, 2, capacity=8, device="cpu")
     for i in range(10):  # seed k's transition i is transition(100 * k + i), around the ring

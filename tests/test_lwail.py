@@ -1,4 +1,4 @@
-"""LWAIL end to end at smoke scale, its determinism, and the relabelling shortcut."""
+"""LWAIL end to end at smoke scale, its determinism, and the fast loop held to the reference."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import pytest
 import torch
 from torch import Tensor
 
+from lwail.algorithm import train_reference
 from lwail.buffer import ReplayBuffer, SeedBuffers
 from lwail.config import CriticConfig
 from lwail.critic import Critic
@@ -78,14 +79,29 @@ def test_same_seed_gives_the_same_curve(tmp_path, first_run):
     )
 
 
-def test_lazy_relabelling_matches_relabelling_the_whole_buffer(tmp_path, first_run):
-    eager, _ = smoke_run(tmp_path, "eager", relabel="eager")
-    lazy = first_run[0]
+def test_fast_loop_follows_the_reference_loop(tmp_path, first_run):
+    method = get_method("lwail")
+    reference = dataclasses.replace(method, train=train_reference)
+    config = method.config("smoke", task="hopper", seed=0)
+    out = run_method(reference, config, tmp_path / "reference", progress=False)
+    expected = pd.read_csv(out / "curve.csv")
+    fast = first_run[0]
+    assert fast["step"].tolist() == expected["step"].tolist()
+    # Cached embeddings (one transition at a time) and a batch's own round differently in the
+    # last bits, and 1000 TD3 updates amplify that: equal to ~1e-3, where a real difference in
+    # the rewards or the schedule shows as O(1) (the per-batch equality is tested below).
     columns = ["return", "normalized_score", "pseudo_reward"]
-    # Scoring 256 rows or the whole buffer rounds differently in the last bits, and 1000 TD3
-    # updates amplify that: equal to ~1e-3, where any real difference in the rewards shows as
-    # O(1) (the exact per-batch equality is tested below).
-    np.testing.assert_allclose(eager[columns], lazy[columns], rtol=1e-2, atol=1e-2)
+    np.testing.assert_allclose(fast[columns], expected[columns], rtol=1e-2, atol=1e-2)
+    # the critic's schedule: the same updates at the same steps, and the same losses while
+    # the pairs it sees are the same (the warm-up's, and the first TD3 actions')
+    fast_critic, expected_critic = (
+        pd.read_csv(folder / "train.csv").dropna(subset="critic/loss")
+        for folder in (first_run[1], out)
+    )
+    assert fast_critic["step"].tolist() == expected_critic["step"].tolist() == [500, 1000, 1500]
+    np.testing.assert_allclose(
+        fast_critic["critic/loss"][:2], expected_critic["critic/loss"][:2], rtol=1e-4
+    )
 
 
 def test_compiled_update_follows_the_plain_run(tmp_path, first_run):
@@ -150,23 +166,12 @@ def make_reward(expert_shift: float = 1.0) -> tuple[WassersteinReward, ReplayBuf
     return reward, buffer
 
 
-def test_relabelling_changes_every_stored_reward():
+def test_a_critic_update_changes_every_stored_pairs_reward():
     reward, buffer = make_reward()
-    buffer.relabel(reward.pair_rewards)
-    before = buffer.learned_rewards[: buffer.size].clone()
+    pairs = buffer.obs[: buffer.size], buffer.next_obs[: buffer.size]
+    before = reward.pair_rewards(*pairs)
     assert reward.after_step(50, buffer)  # the pretraining update runs at learning_starts
-    buffer.relabel(reward.pair_rewards)
-    after = buffer.learned_rewards[: buffer.size]
-    assert torch.all(after != before)
-
-
-def test_sampled_rewards_equal_the_relabelled_ones():
-    reward, buffer = make_reward()
-    reward.after_step(50, buffer)
-    buffer.relabel(reward.pair_rewards)
-    eager = buffer.sample(64, torch.Generator().manual_seed(3), learned=True)
-    lazy = buffer.sample(64, torch.Generator().manual_seed(3))
-    torch.testing.assert_close(reward.batch_rewards(lazy), eager.rewards)
+    assert torch.all(reward.pair_rewards(*pairs) != before)
 
 
 def test_critic_schedule_updates_only_on_its_steps():
@@ -193,6 +198,14 @@ def test_scales_change_budgets_not_the_algorithm():
     )
     assert restored == paper
     assert set(SCALES["quick"]) <= {"total_steps", "icvf_steps", "pwdice.epochs"}
+
+
+@pytest.mark.parametrize("key", ["critic.lr_typo", "total_step", "td3.gamma.x"])
+def test_an_unknown_config_key_is_refused_naming_the_fields(key):
+    from lwail.errors import UserError
+
+    with pytest.raises(UserError, match=r"has no field .*; its fields: |is a value, not a section"):
+        get_method("lwail").config("quick", **{key: 1})
 
 
 def small_source(
@@ -290,7 +303,7 @@ def test_seeds_scoring_whole_batches_score_them_in_one_pass_like_each_alone():
     generators = [torch.Generator().manual_seed(k) for k in range(3)]
 
     def check() -> Tensor:
-        batch = buffers.sample(32, generators, learned=False)
+        batch = buffers.sample(32, generators)
         together = seeds.batch_rewards(batch)
         alone = torch.stack([s.batch_rewards(batch.member(k)) for k, s in enumerate(sources)])
         torch.testing.assert_close(together, alone)
