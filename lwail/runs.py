@@ -19,6 +19,7 @@ A reader treats a run as finished only when status.json says "complete"; one tha
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -109,12 +110,23 @@ def machine() -> dict[str, Any]:
         "host": platform.node(),
         "platform": platform.platform(),
         "python": platform.python_version(),
+        # float kernels, and so a run's last bits, differ between CPU models
+        "cpu": cpu_model(),
         "torch": torch.__version__,
         "libraries": library_versions(),
         "threads": torch.get_num_threads(),
         "niceness": os.nice(0),  # a run at 15 (Ray's default for workers) starves beside others
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
     }
+
+
+def cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo; else what `platform` knows)."""
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.partition(":")[2].strip()
+    return platform.processor() or platform.machine()
 
 
 def default_run_dir(scale: str, method: str, task: str, seed: int) -> Path:
