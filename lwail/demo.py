@@ -4,15 +4,23 @@
 2. one expert demonstration, recorded from the bundled TD3 expert (`experts/hopper-td3.pt`);
 3. a short ICVF pretraining on that random data, which LWAIL's `auto` encoder then finds;
 4. the `demo` suite (LWAIL, BC and GAIL, two seeds) through the runner's Ray executor;
-5. the demo report: Markdown, PDF and figures.
+5. the same three methods at smoke scale, whose curves demo.json records (`smoke_curves`);
+6. the demo report: Markdown, PDF and figures.
 
 Data and encoders live in a private home (`.cache/demo/`), so the demo neither reads nor
 alters the user's datasets, and works on a machine that has downloaded nothing. A rerun keeps
 what is complete (datasets, encoder, runs) and rebuilds the report.
+
+The demo's own process runs its torch work (the expert's episode, the ICVF) on DEMO_THREADS
+threads, and each run holds one CPU and one thread (the runner's default), so that the numbers
+and the time do not hang on the machine's core count or on what else runs on it.
 """
 
 from __future__ import annotations
 
+import csv
+import io
+import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -24,10 +32,17 @@ from lwail.errors import UserError
 from lwail.paths import PROJECT_ROOT, cache_dir, data_home
 
 if TYPE_CHECKING:
+    from lwail.suites import Suite
     from lwail.tasks import Task
 
 BUNDLED_EXPERT = PROJECT_ROOT / "experts" / "hopper-td3.pt"
 DEMO_SUITE = "demo"
+DEMO_THREADS = 1
+"""Torch threads of the demo's own process. An ICVF's weights are the same on one thread as on
+two (tests/test_demo.py); its time is not: on this project's 2-core machine, with two training
+runs holding the cores, 200 steps of the demo's ICVF took 17 s on one thread and 405 s on two."""
+SMOKE_SCALE, SMOKE_SEED = "smoke", 0
+"""The runs of `smoke_curves`: seconds each, and enough to show any change to what they compute."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +55,7 @@ class DemoConfig:
     """A TD3 actor file (`lwail expert train`); one deterministic episode is the demonstration."""
     results: Path = PROJECT_ROOT / "results" / "demo"
     """Run folders (`<results>/demo/<scale>/...`), `report/`, and `demo.json`: the step times,
-    commit and machine of the last invocation that trained runs."""
+    commit, machine and smoke curves of the last invocation that trained runs."""
     home: Path = field(default_factory=lambda: cache_dir() / "demo")
     """The private data home: Minari datasets under `minari/`, encoders under `encoders/`."""
     executor: str = "ray"
@@ -77,7 +92,7 @@ def run_demo(config: DemoConfig) -> Path:
     from lwail.io import write_json
     from lwail.report.build import build_report
     from lwail.runner import run_trials
-    from lwail.runs import git_commit, machine
+    from lwail.runs import git_commit, machine, read_status
     from lwail.suites import load_suite, plan
     from lwail.tasks import get_task
 
@@ -91,8 +106,10 @@ def run_demo(config: DemoConfig) -> Path:
     # The trials check their config when planned: bad seeds or scale fail before any work.
     trials = plan(suite, scale=config.scale, seeds=config.seeds, storage=config.results)
     encoder = scaled(LWAILConfig(task=task.name), config.scale)
-    steps = Steps(total=5)
-    with data_home(config.home):
+    # A rerun that trains nothing keeps the measured record (demo.json), smoke curves included.
+    untrained = [t for t in trials if (read_status(t.out) or {}).get("status") != "complete"]
+    steps = Steps(total=6 if untrained else 5)
+    with torch_threads(DEMO_THREADS), data_home(config.home):
         with steps(f"random dataset ({encoder.random_dataset_size} steps of {task.name})"):
             size = encoder.random_dataset_size
             random_id = random_dataset(task, size=size, seed=0, progress=True)
@@ -108,22 +125,28 @@ def run_demo(config: DemoConfig) -> Path:
             summary = run_trials(
                 trials, storage=config.results, executor=config.executor, num_cpus=config.num_cpus
             )
-    with steps("report"):
-        built = build_report(config.results, config.results / "report", DEMO_SUITE)
-
-    record: dict[str, Any] = {
-        "command": "lwail demo",
-        "scale": config.scale,
-        "seeds": list(config.seeds),
-        "expert": str(config.expert),
-        "commit": git_commit(),
-        "machine": machine(),
-        "steps_s": steps.times,
-        "wall_time_s": steps.elapsed,
-        "runs": summary["counts"],
-    }
-    if summary["counts"]["ran"]:  # a rerun that trained nothing keeps the measured record
-        write_json(config.results / "demo.json", record)
+        smoke: dict[str, list[list[float]]] = {}
+        if untrained:
+            with (
+                steps(f"the same methods at {SMOKE_SCALE} scale, for demo.json's smoke_curves"),
+                tempfile.TemporaryDirectory(prefix="lwail-demo-smoke-") as storage,
+            ):
+                smoke = smoke_curves(suite, Path(storage))
+        with steps("report"):
+            built = build_report(config.results, config.results / "report", DEMO_SUITE)
+        record: dict[str, Any] = {
+            "command": "lwail demo",
+            "scale": config.scale,
+            "seeds": list(config.seeds),
+            "expert": str(config.expert),
+            "commit": git_commit(),
+            "machine": machine(),
+            "steps_s": steps.times,
+            "wall_time_s": steps.elapsed,
+            "runs": summary["counts"],
+        }
+    if untrained:
+        write_json(config.results / "demo.json", {**record, "smoke_curves": smoke})
     print(f"demo done in {steps.elapsed / 60:.1f} min; report: {built.markdown} ({built.pdf})")
     counts = summary["counts"]
     if counts["failed"] or counts["unfinished"]:
@@ -132,6 +155,46 @@ def run_demo(config: DemoConfig) -> Path:
             f"see {config.results / DEMO_SUITE / config.scale / 'summary.json'}"
         )
     return built.markdown
+
+
+@contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Run the block on `count` torch threads; the caller's count is restored after."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def smoke_curves(suite: Suite, storage: Path) -> dict[str, list[list[float]]]:
+    """The suite's rows at smoke scale, seed 0, trained one after another into `storage` in the
+    current data home (which holds the demo's expert dataset): each row's curve as
+    [[step, return], ...]. A cheap fingerprint of what the training code computes: demo.json
+    records it beside the measured runs and tests/test_demo.py recomputes it, so that a change
+    to the numbers cannot leave the committed reference describing older code unnoticed."""
+    from lwail.runner import run_trials
+    from lwail.suites import plan
+
+    trials = plan(suite, scale=SMOKE_SCALE, seeds=(SMOKE_SEED,), storage=storage)
+    # Their progress lines are not kept: `storage` is a scratch folder, the numbers are returned.
+    summary = run_trials(
+        trials, storage=storage, executor="serial", reuse=False, stream=io.StringIO()
+    )
+    if summary["counts"]["complete"] != len(trials):
+        reasons = "; ".join(f"{f['trial']}: {f['reason']}" for f in summary["failed"])
+        raise UserError(
+            f"the {SMOKE_SCALE}-scale runs did not all complete: {reasons or 'stopped'}"
+        )
+    curves = {}
+    for trial in trials:
+        with open(trial.out / "curve.csv", newline="") as handle:
+            rows = csv.DictReader(handle)
+            curves[trial.row] = [[int(r["step"]), float(r["return"])] for r in rows]
+    return curves
 
 
 def record_demonstration(task: Task, expert: Path) -> str:
