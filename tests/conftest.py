@@ -1,4 +1,5 @@
-"""Shared fixtures: a private data and cache folder per test session, and a tiny expert set.
+"""Shared fixtures: a private data and cache folder per test session, a tiny expert set, and
+every method's smoke run on it.
 
 Nothing here reads ../shared: the "expert" of the smoke tests is a fixed linear policy on the
 real Hopper-v5, recorded into a real Minari dataset. It is no expert; smoke runs only check that
@@ -7,7 +8,7 @@ every phase of a method runs and writes what it should.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -86,3 +87,28 @@ def no_bundled_encoders(tmp_path_factory: pytest.TempPathFactory) -> Iterator[No
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(lwail.encoders, "BUNDLED_ENCODERS", tmp_path_factory.mktemp("no-bundled"))
         yield
+
+
+@pytest.fixture(scope="session")
+def smoke_run(
+    tmp_path_factory: pytest.TempPathFactory, hopper_expert: str
+) -> Callable[[str], Path]:
+    """`smoke_run(name)`: the folder of method `name`'s smoke run on Hopper
+    (`helpers.smoke_config`), trained on first use and shared by the tests that read it:
+    tests/test_smoke.py checks what every method's run writes, the method's own test module
+    what only its run does. Tests read the folder; none may change it."""
+    from helpers import smoke_config
+
+    from lwail.methods import run_method
+    from lwail.registry import get_method
+
+    root = tmp_path_factory.mktemp("smoke")
+    done: dict[str, Path] = {}
+
+    def run(name: str) -> Path:
+        if name not in done:
+            method = get_method(name)
+            done[name] = run_method(method, smoke_config(name), root / name, progress=False)
+        return done[name]
+
+    return run

@@ -10,7 +10,7 @@ import torch
 from lwail.contrastive import CURLConfig, CURLEncoder, PWDICEConfig, pwdice_loss, train_pwdice
 from lwail.data.demos import transitions
 from lwail.data.random import collect_random
-from lwail.methods import get_method, run_method
+from lwail.methods import get_method
 from lwail.tasks import get_task
 
 
@@ -52,17 +52,16 @@ def test_curl_steps_its_parameters_and_its_loss_falls(hopper_random):
 
 
 @pytest.mark.parametrize("name", ["lwail-pwdice", "lwail-curl", "lwail-noemb"])
-def test_each_embedding_variant_runs_and_writes_its_curve(tmp_path, hopper_expert, name):
-    method = get_method(name)
-    out = run_method(method, method.config("smoke", task="hopper"), tmp_path / name, progress=False)
-    curve = pd.read_csv(out / "curve.csv")
-    assert curve["step"].tolist() == [0, 500, 1000, 1500]
+def test_each_embedding_variants_smoke_run_scores_pseudo_rewards_in_0_1(smoke_run, name):
+    curve = pd.read_csv(smoke_run(name) / "curve.csv")
     assert curve["pseudo_reward"].between(0, 1).all()
-    if name == "lwail-curl":
-        # the test fails if CURL's weights stay fixed during RL
-        train = pd.read_csv(out / "train.csv")
-        assert train["curl/weight_change"].dropna().iloc[-1] > 0
-        assert train["curl/loss"].notna().any()
+
+
+def test_curl_trains_its_encoder_during_rl(smoke_run):
+    # the test fails if CURL's weights stay fixed during RL
+    train = pd.read_csv(smoke_run("lwail-curl") / "train.csv")
+    assert train["curl/weight_change"].dropna().iloc[-1] > 0
+    assert train["curl/loss"].notna().any()
 
 
 def test_variants_differ_only_in_the_encoder():

@@ -1,9 +1,9 @@
-"""The library-backed baselines: smoke runs on real Hopper, GAIL's learning signal, the ICVF
-discriminator's frozen encoder, imitation's tuned values and the method registry."""
+"""The imitation-library baselines (baselines/imitation_methods.py): BC's budget, GAIL's and
+AIRL's tuned values and logs, GAIL's learning signal and the ICVF discriminator's frozen
+encoder."""
 
 from __future__ import annotations
 
-import copy
 import json
 
 import gymnasium as gym
@@ -11,10 +11,11 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from helpers import smoke_config, timeless_curve
 from imitation.algorithms.adversarial.gail import GAIL
 from imitation.data import rollout
 
-from baselines.common import TrainLog, make_venv
+from baselines.common import TrainLog
 from baselines.imitation_methods import (
     EmbeddedPairRewardNet,
     evaluation_batches,
@@ -25,71 +26,28 @@ from baselines.imitation_methods import (
     resolve,
     tuned_hyperparameters,
 )
-from baselines.lwail_ppo import PseudoRewardVecEnv
-from lwail.buffer import ReplayBuffer
-from lwail.config import CriticConfig
-from lwail.critic import pseudo_reward
-from lwail.encoders import Identity
 from lwail.errors import UserError
 from lwail.icvf import Phi
-from lwail.methods import all_methods, get_method, run_method
-from lwail.rewards import WassersteinReward
+from lwail.methods import run_method
+from lwail.registry import get_method
 from lwail.runs import Run
 from lwail.tasks import get_task
 
-CURVE_COLUMNS = {
-    "step",
-    "return",
-    "return_std",
-    "normalized_score",
-    "normalized_score_std",
-    "episode_length",
-    "true_reward_per_step",
-}
-METHODS = ["bc", "gail", "airl", "gail-icvf", "lwail-ppo"]
+
+def test_bc_smoke_run_logs_its_loss_and_spreads_its_evaluations_over_its_batches(smoke_run):
+    out = smoke_run("bc")
+    steps = pd.read_csv(out / "curve.csv")["step"].tolist()
+    assert steps == [0, *evaluation_batches(steps[-1], 3)]
+    assert "bc/loss" in pd.read_csv(out / "train.csv").columns
 
 
-@pytest.mark.parametrize("name", METHODS)
-def test_smoke_run_writes_a_complete_curve(tmp_path, hopper_expert, name):
-    method = get_method(name)
-    out = run_method(method, method.config("smoke", task="hopper"), tmp_path / name, progress=False)
-    curve = pd.read_csv(out / "curve.csv")
-    assert set(curve.columns) >= CURVE_COLUMNS
-    saved = json.loads((out / "config.json").read_text())["config"]
-    if name == "bc":  # steps are gradient batches (test_bc_budget_is_imitations_epochs)
-        last = int(curve["step"].iloc[-1])
-        assert curve["step"].tolist() == [0, *evaluation_batches(last, 3)]
-    else:
-        last = 1500
-        assert curve["step"].tolist() == [0, 500, 1000, 1500]
-    assert np.isfinite(curve[sorted(CURVE_COLUMNS)].to_numpy()).all()
-    status = json.loads((out / "status.json").read_text())
-    assert status["status"] == "complete" and status["steps"] == last
-    assert saved["scale"] == "smoke"
-    train = pd.read_csv(out / "train.csv")
-    assert train["step"].between(1, last).all()
-    if name == "lwail-ppo":
-        assert curve["pseudo_reward"].between(0, 1).all()
-        assert train["critic/updates"].max() == 3  # pretraining at 500, updates at 1000, 1500
-        assert saved["ppo"]["learning_rate"] == 3e-4  # SB3's default, nothing left to resolve
-    elif name == "bc":
-        assert "bc/loss" in train.columns
-    else:
-        assert "disc/disc_loss" in train.columns and "gen/train/value_loss" in train.columns
-        # what smoke scale does not set comes from imitation's tuned hopper file
-        assert saved["hyperparameters_from"].endswith(
-            f"{name.split('-')[0]}_seals_hopper_best_hp_eval.json"
-        )
-        assert saved["ppo"]["gamma"] == 0.995 and saved["ppo"]["n_envs"] == 2
-
-
-def test_bc_budget_is_imitations_epochs(tmp_path, hopper_expert):
-    method = get_method("bc")
-    out = run_method(method, method.config("smoke"), tmp_path / "bc", progress=False)
+def test_bc_budget_is_imitations_epochs(smoke_run):
+    out = smoke_run("bc")
     saved = json.loads((out / "config.json").read_text())["config"]
     # hopper's tuned file: 20 epochs; smoke scale changes only the batch size
     assert saved["n_epochs"] == 20 and saved["n_batches"] is None and saved["batch_size"] == 16
-    pairs = sum(len(t.acts) for t in expert_trajectories(method.config(), get_task("hopper")))
+    config = get_method("bc").config()
+    pairs = sum(len(t.acts) for t in expert_trajectories(config, get_task("hopper")))
     # imitation's data loader drops each epoch's last partial batch
     status = json.loads((out / "status.json").read_text())
     assert status["steps"] == pd.read_csv(out / "curve.csv")["step"].max() == 20 * (pairs // 16)
@@ -113,67 +71,22 @@ def test_bc_evaluations_spread_over_the_budget():
     assert evaluation_batches(2, 5) == [1, 2]  # fewer batches than evaluations: every batch
 
 
-@pytest.mark.parametrize("name", ["gail", "lwail-ppo"])
-def test_same_seed_gives_the_same_curve(tmp_path, hopper_expert, name):
-    method = get_method(name)
-    curves = [
-        pd.read_csv(
-            run_method(method, method.config("smoke"), tmp_path / str(i), progress=False)
-            / "curve.csv"
-        ).drop(columns="wall_time_s")
-        for i in range(2)
-    ]
-    pd.testing.assert_frame_equal(*curves)
-
-
-def test_pseudo_reward_wrapper_scores_pairs_and_keeps_the_true_reward():
-    task = get_task("hopper")
-    expert = np.random.default_rng(0).normal(0, 1, (50, 11)).astype(np.float32)
-    reward = WassersteinReward(
-        encoder=Identity(11),
-        config=CriticConfig(update_every=40, pretrain_steps=2, update_steps=2),
-        expert_obs=expert,
-        expert_next_obs=expert,
-        learning_starts=40,
-        device="cpu",
-        generator=torch.Generator().manual_seed(0),
+@pytest.mark.parametrize("name", ["gail", "airl", "gail-icvf"])
+def test_adversarial_smoke_run_logs_both_losses_and_takes_hoppers_tuned_values(smoke_run, name):
+    out = smoke_run(name)
+    train = pd.read_csv(out / "train.csv")
+    assert "disc/disc_loss" in train.columns and "gen/train/value_loss" in train.columns
+    saved = json.loads((out / "config.json").read_text())["config"]
+    # what smoke scale does not set comes from imitation's tuned hopper file
+    assert saved["hyperparameters_from"].endswith(
+        f"{name.split('-')[0]}_seals_hopper_best_hp_eval.json"
     )
-    buffer = ReplayBuffer(11, 3, 40, "cpu")
-    updates: list[int] = []
-    venv = PseudoRewardVecEnv(
-        make_venv(task, 2, seed=0), reward, buffer, lambda step, _: updates.append(step), "cpu"
-    )
-    obs = venv.reset()
-    rng = np.random.default_rng(0)
-    episodes_ended = 0
-    for _ in range(100):  # 200 transitions: Hopper falls within them under random actions
-        venv.step_async(rng.uniform(-1, 1, (2, 3)).astype(np.float32))
-        critic = copy.deepcopy(reward.critic)  # the critic before this step's update, if any
-        next_obs, rewards, dones, infos = venv.step_wait()
-        true_next = np.array(
-            [
-                info["terminal_observation"] if done else o
-                for o, done, info in zip(next_obs, dones, infos, strict=True)
-            ]
-        )
-        with torch.no_grad():
-            pair = (torch.as_tensor(x, dtype=torch.float32) for x in (obs, true_next))
-            expected = pseudo_reward(critic, *pair)
-        np.testing.assert_allclose(rewards, expected.numpy(), rtol=1e-5, atol=1e-6)
-        assert all("true_reward" in info for info in infos)
-        episodes_ended += int(dones.sum())
-        recent_obs, recent_next = buffer.recent(2)
-        np.testing.assert_allclose(recent_next.numpy(), true_next, rtol=1e-6)
-        np.testing.assert_allclose(recent_obs.numpy(), obs, rtol=1e-6)
-        obs = next_obs
-    assert updates == [40, 80, 120, 160, 200] and buffer.added == 200 and episodes_ended > 0
+    assert saved["ppo"]["gamma"] == 0.995 and saved["ppo"]["n_envs"] == 2
 
 
-def test_unknown_method_lists_the_valid_ones():
-    with pytest.raises(UserError, match="unknown method 'nope'; valid: ") as error:
-        get_method("nope")
-    for name in [*METHODS, "lwail", "td3"]:
-        assert name in all_methods() and name in str(error.value)
+def test_gail_same_seed_gives_the_same_curve(tmp_path, smoke_run):
+    again = run_method(get_method("gail"), smoke_config("gail"), tmp_path / "again", progress=False)
+    pd.testing.assert_frame_equal(timeless_curve(smoke_run("gail")), timeless_curve(again))
 
 
 def test_tuned_values_fill_only_unset_fields():
