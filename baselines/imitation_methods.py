@@ -110,7 +110,7 @@ from lwail.data.demos import expert_dataset_id, select_trajectories
 from lwail.data.store import load_episodes
 from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
-from lwail.methods import Method, register
+from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.runs import Run, check_finite
 from lwail.tasks import Task, get_task
@@ -662,14 +662,14 @@ def train_gail_icvf(config: GAILICVFConfig, run: Run, progress: bool = True) -> 
     train_adversarial(config, run, progress, GAIL, icvf_net)
 
 
-register(Method("bc", BCConfig, train_bc, "BC (imitation), tuned hyperparameters (B.4)"))
-register(Method("gail", AdversarialConfig, train_gail, "GAIL (imitation), PPO generator (B.4)"))
-register(Method("airl", AdversarialConfig, train_airl, "AIRL (imitation), PPO generator (B.4)"))
-register(
+METHODS = (
+    Method("bc", BCConfig, train_bc, "BC (imitation), tuned hyperparameters (B.4)"),
+    Method("gail", AdversarialConfig, train_gail, "GAIL (imitation), PPO generator (B.4)"),
+    Method("airl", AdversarialConfig, train_airl, "AIRL (imitation), PPO generator (B.4)"),
     Method(
         "gail-icvf",
         GAILICVFConfig,
         train_gail_icvf,
         "GAIL with a state-only discriminator on frozen ICVF embeddings (Table 8)",
-    )
+    ),
 )

@@ -11,7 +11,7 @@ from typing import Any
 
 from lwail.config import RunConfig
 from lwail.errors import UserError
-from lwail.methods import Method, register
+from lwail.methods import Method
 from lwail.runs import Run
 
 IMITATION_METHODS = {
@@ -20,7 +20,7 @@ IMITATION_METHODS = {
     "airl": "AIRL (imitation), PPO generator (B.4)",
     "gail-icvf": "GAIL with a state-only discriminator on frozen ICVF embeddings (Table 8)",
 }
-"""The methods of `baselines.imitation_methods`, as it registers them."""
+"""The methods of `baselines.imitation_methods`, as it lists them."""
 INSTALL_IMITATION = "pip install --no-deps imitation==1.0.1"
 
 
@@ -44,10 +44,15 @@ def _train_without_imitation(config: Any, run: Run, progress: bool) -> None:
     raise imitation_missing(run.method)
 
 
-try:
-    from baselines import imitation_methods  # noqa: F401
-except ModuleNotFoundError as missing:
-    if missing.name != "imitation":
-        raise
-    for name, description in IMITATION_METHODS.items():
-        register(NeedsImitation(name, RunConfig, _train_without_imitation, description))
+def imitation_methods() -> tuple[Method, ...]:
+    """The real methods where `imitation` imports, else their stand-ins."""
+    try:
+        from baselines import imitation_methods
+    except ModuleNotFoundError as missing:
+        if missing.name != "imitation":
+            raise
+        return tuple(
+            NeedsImitation(name, RunConfig, _train_without_imitation, description)
+            for name, description in IMITATION_METHODS.items()
+        )
+    return imitation_methods.METHODS

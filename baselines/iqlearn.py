@@ -48,7 +48,7 @@ from lwail.data.demos import demonstrations_for
 from lwail.encoders import Identity, embed, encoder_for
 from lwail.errors import UserError
 from lwail.evaluation import evaluate
-from lwail.methods import Method, register
+from lwail.methods import Method
 from lwail.nets import mlp
 from lwail.progress import Progress
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
@@ -421,19 +421,17 @@ def train_iqlearn_icvf(config: IQLearnICVFConfig, run: Run, progress: bool = Tru
     run_iqlearn(config, run, progress, encoder_for(config, get_task(config.task)))
 
 
-register(
+METHODS = (
     Method(
         "iqlearn",
         IQLearnConfig,
         train_iqlearn,
         "IQ-Learn: inverse soft-Q with the chi^2 regularizer, SAC actor (B.4)",
-    )
-)
-register(
+    ),
     Method(
         "iqlearn-icvf",
         IQLearnICVFConfig,
         train_iqlearn_icvf,
         "IQ-Learn whose Q sees frozen ICVF embeddings (Table 8)",
-    )
+    ),
 )

@@ -60,7 +60,7 @@ from lwail.buffer import ReplayBuffer
 from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import CriticConfig, EncoderConfig, RunConfig
 from lwail.errors import UserError
-from lwail.methods import Method, register
+from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rewards import WassersteinReward
 from lwail.runs import Run, check_finite
@@ -182,11 +182,11 @@ def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> 
     evaluations.finish()
 
 
-register(
+METHODS = (
     Method(
         "lwail-ppo",
         LWAILPPOConfig,
         train_lwail_ppo,
         "LWAIL with SB3's PPO in place of TD3 (Table 7)",
-    )
+    ),
 )

@@ -74,7 +74,7 @@ from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_check
 from lwail.config import OffPolicyConfig, RunConfig, to_dict
 from lwail.data.demos import Demonstrations, demonstrations_for
 from lwail.errors import UserError
-from lwail.methods import Method, register
+from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rewards import EnvReward
 from lwail.runs import Run, TrainingDiverged, TrainStats
@@ -411,20 +411,18 @@ def train_pwil_td3_states(config: PWILTD3Config, run: Run, progress: bool = True
     )
 
 
-register(
+METHODS = (
     Method(
         "pwil",
         PWILConfig,
         train_pwil,
         "PWIL as the paper ran it (Kaixhin's defaults, B.4): SAC, state-action atoms, expert "
         "transitions in every batch",
-    )
-)
-register(
+    ),
     Method(
         "pwil-td3-states",
         PWILTD3Config,
         train_pwil_td3_states,
         "PWIL's reward on state atoms, LWAIL's TD3, no expert replay (LWAIL but for the reward)",
-    )
+    ),
 )

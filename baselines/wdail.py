@@ -85,7 +85,7 @@ from lwail.critic import gradient_penalty
 from lwail.data.demos import Demonstrations, demonstrations_for
 from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
-from lwail.methods import Method, register
+from lwail.methods import Method
 from lwail.nets import mlp
 from lwail.progress import Progress
 from lwail.runs import Run, check_finite
@@ -416,19 +416,17 @@ def train_wdail_icvf(config: WDAILICVFConfig, run: Run, progress: bool = True) -
     run_wdail(config, run, progress, encoder=encoder)
 
 
-register(
+METHODS = (
     Method(
         "wdail",
         WDAILConfig,
         train_wdail,
         "WDAIL: Wasserstein critic on (s, a), exp(D) reward, PPO generator (B.4)",
-    )
-)
-register(
+    ),
     Method(
         "wdail-icvf",
         WDAILICVFConfig,
         train_wdail_icvf,
         "WDAIL whose critic sees frozen ICVF embeddings (Table 8)",
-    )
+    ),
 )

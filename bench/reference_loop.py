@@ -31,7 +31,8 @@ from lwail.algorithm import train_reference  # noqa: E402
 from lwail.data.random import random_dataset  # noqa: E402
 from lwail.icvf import Phi, save_encoder  # noqa: E402
 from lwail.io import write_json  # noqa: E402
-from lwail.methods import Method, get_method, run_method  # noqa: E402
+from lwail.methods import Method, run_method  # noqa: E402
+from lwail.registry import get_method  # noqa: E402
 from lwail.runs import git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
 

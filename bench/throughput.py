@@ -46,9 +46,9 @@ sys.path.insert(0, str(ROOT))
 
 from lwail.icvf import Phi, save_encoder  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
-from lwail.methods import get_method  # noqa: E402
 from lwail.nets import mlp  # noqa: E402
 from lwail.profiling import Stopwatch  # noqa: E402
+from lwail.registry import get_method  # noqa: E402
 from lwail.rewards import WassersteinReward  # noqa: E402
 from lwail.runs import Run, git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402

@@ -27,7 +27,7 @@ from lwail.config import LWAILConfig
 from lwail.data.demos import demonstrations_for
 from lwail.encoders import encoder_for
 from lwail.evaluation import evaluate
-from lwail.methods import Method, register
+from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rewards import WassersteinReward
 from lwail.runs import Run, TrainStats
@@ -148,22 +148,16 @@ def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
     train_off_policy(config, lwail_reward(config, run), run, progress)
 
 
-register(
+METHODS = (
     Method(
         "lwail",
         LWAILConfig,
         train_lwail,
         "LWAIL: ICVF embedding, Wasserstein critic, sigmoid pseudo-reward, TD3 (Algorithm 1)",
         reward=lwail_reward,
-    )
-)
-# Table 5's embedding ablations: the same method, only the encoder differs.
-for name, encoder, what in (
-    ("lwail-pwdice", "pwdice", "PW-DICE's contrastive embedding, pretrained on random data"),
-    ("lwail-curl", "curl", "CURL's contrastive embedding, trained online during RL"),
-    ("lwail-noemb", "none", "no embedding: the critic sees raw states"),
-):
-    register(
+    ),
+    # Table 5's embedding ablations: the same method, only the encoder differs.
+    *(
         Method(
             name,
             LWAILConfig,
@@ -172,4 +166,15 @@ for name, encoder, what in (
             {"encoder": encoder},
             reward=lwail_reward,
         )
-    )
+        for name, encoder, what in (
+            (
+                "lwail-pwdice",
+                "pwdice",
+                "PW-DICE's contrastive embedding, pretrained on random data",
+            ),
+            ("lwail-curl", "curl", "CURL's contrastive embedding, trained online during RL"),
+            ("lwail-noemb", "none", "no embedding: the critic sees raw states"),
+        )
+    ),
+)
+"""LWAIL and its Table 5 ablations, as `lwail.registry` lists them."""

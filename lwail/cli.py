@@ -47,12 +47,12 @@ def trajectories(text: str) -> int | None:
 
 
 def cmd_envs(args: argparse.Namespace) -> int:
-    from lwail.tasks import TASKS
+    from lwail.tasks import all_tasks
 
     print(
         f"{'task':<22}{'env id':<22}{'obs':>5}{'act':>5}{'steps':>7}{'ref min':>13}{'ref max':>11}"
     )
-    for task in TASKS.values():
+    for task in all_tasks().values():
         print(
             f"{task.name:<22}{task.env_id:<22}{task.obs_dim:>5}{task.act_dim:>5}"
             f"{task.max_episode_steps:>7}{task.ref_min_score:>13.2f}{task.ref_max_score:>11.2f}"
@@ -61,11 +61,12 @@ def cmd_envs(args: argparse.Namespace) -> int:
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
-    from lwail.methods import all_methods, get_method
+    from lwail.registry import all_methods, get_method
 
     if args.show is None:
         for method in all_methods().values():
-            print(f"{method.name:<16}{method.description}")
+            batches = " [--seeds: in one process]" if method.reward is not None else ""
+            print(f"{method.name:<16}{method.description}{batches}")
         return 0
     from lwail.config_docs import describe
 
@@ -135,7 +136,8 @@ def train_fields(args: argparse.Namespace) -> dict[str, object]:
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from lwail.methods import get_method, run_method, run_method_seeds
+    from lwail.methods import run_method, run_method_seeds
+    from lwail.registry import get_method
     from lwail.tasks import get_task
 
     method = get_method(args.method)
@@ -167,9 +169,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_expert_train(args: argparse.Namespace) -> int:
-    from baselines.td3 import train_expert
-    from lwail.methods import get_method
+    from lwail.expert_training import train_expert
     from lwail.paths import cache_dir
+    from lwail.registry import get_method
     from lwail.runs import default_run_dir
     from lwail.tasks import get_task
 
@@ -264,10 +266,10 @@ def apply_threads(args: argparse.Namespace) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from lwail.config import SCALES
-    from lwail.methods import all_methods
-    from lwail.tasks import TASKS
+    from lwail.registry import all_methods
+    from lwail.tasks import all_tasks
 
-    methods, tasks = ", ".join(all_methods()), ", ".join(TASKS)
+    methods, tasks = ", ".join(all_methods()), ", ".join(all_tasks())
     parser = Parser(prog="lwail", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--version", action="version", version=f"%(prog)s {importlib.metadata.version('lwail')}"

@@ -1,8 +1,8 @@
-"""The registry of runnable methods: LWAIL and every baseline, behind one small interface.
+"""The one small interface every method implements, and training one into a run folder.
 
 A method is a typed config class (the paper's defaults), per-method overrides of it, and a
-`train(config, run, progress)` function that fills a run folder (`lwail.runs.Run`). Baselines
-register themselves from `baselines/`.
+`train(config, run, progress)` function that fills a run folder (`lwail.runs.Run`). Each module
+that defines methods lists them in its `METHODS`; `lwail.registry` gathers them by name.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any
 import torch
 
 from lwail.config import EncoderConfig, RunConfig, scaled, to_dict, validate, with_overrides
-from lwail.errors import RunFailed, UserError, choose
+from lwail.errors import RunFailed, UserError
 from lwail.io import check_writable_folder, write_text
 from lwail.runs import Run, TrainingDiverged, default_run_dir
 
@@ -45,26 +45,6 @@ class Method:
         config = with_overrides(self.config_class(), self.overrides)
         config = scaled(config, scale)
         return with_overrides(config, fields)
-
-
-METHODS: dict[str, Method] = {}
-
-
-def register(method: Method) -> Method:
-    METHODS[method.name] = method
-    return method
-
-
-def all_methods() -> dict[str, Method]:
-    import baselines  # noqa: F401 - registers the baselines
-    import lwail.algorithm  # noqa: F401 - registers LWAIL
-
-    return METHODS
-
-
-def get_method(name: str) -> Method:
-    methods = all_methods()
-    return methods[choose("method", name, tuple(methods))]
 
 
 def recorded_config(config: RunConfig) -> dict[str, Any]:
@@ -144,10 +124,10 @@ def run_method_seeds(
     from lwail.trainer import train_off_policy_seeds
 
     if method.reward is None:
-        batchable = sorted(m.name for m in all_methods().values() if m.reward is not None)
         raise UserError(
-            f"{method.name} cannot train several seeds in one process; methods that can: "
-            f"{', '.join(batchable)} (for the others pass one --seed, or use `lwail suite run`)"
+            f"{method.name} cannot train several seeds in one process; only TD3 on a reward "
+            "source can (`lwail methods` marks them '--seeds'); pass one --seed, or use "
+            "`lwail suite run`"
         )
     for config in configs:
         validate(config)

@@ -7,7 +7,8 @@ executors and across crashes: a trial whose status.json says `complete` is not r
 (checked before scheduling and again when the trial starts); any other trial (`running` when the
 runner was killed, `failed`, no folder) runs again in its folder: the off-policy methods and
 IQ-Learn resume from the checkpoint of their last evaluation (`lwail.checkpoint`), so does a
-trial Ray retries after a crash; the PPO- and BC-based methods start over from step 0.
+trial Ray retries after a crash; the PPO-based methods resume from their last evaluation too,
+their envs starting new episodes; BC starts over from step 0.
 
 Reuse: a trial whose exact run (same method, same resolved config, hence the same seed) is
 complete in another suite's folder under the same storage gets a copy of it instead of a
@@ -120,7 +121,8 @@ def execute_trial(spec: dict[str, Any]) -> dict[str, Any]:
     os.environ.update(spec["env"])
     import torch
 
-    from lwail.methods import get_method, run_method
+    from lwail.methods import run_method
+    from lwail.registry import get_method
 
     threads = torch.get_num_threads()
     torch.set_num_threads(spec["threads"])
@@ -223,7 +225,7 @@ def _locked(root: Path) -> Iterator[None]:
 def _config_json(trial: Trial, device: str) -> Any:
     """The config a trial's run would record, as config.json holds it."""
     from lwail.config import to_dict
-    from lwail.methods import get_method
+    from lwail.registry import get_method
 
     method = get_method(trial.method)
     config = method.config(

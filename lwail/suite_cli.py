@@ -25,7 +25,7 @@ def _names(text: str) -> list[str]:
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `suite` command group; each leaf sets `func(args) -> int`."""
     from lwail.suites import suite_names
-    from lwail.tasks import TASKS
+    from lwail.tasks import all_tasks
 
     suite = subparsers.add_parser("suite", help="the paper's tables and figures as grids of runs")
     commands = suite.add_subparsers(dest="suite_command", required=True, metavar="COMMAND")
@@ -40,7 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scale", help="paper | quick | demo | smoke (default: the suite's, paper)")
     p.add_argument("--seeds", type=seed_range, help="e.g. 0-4, 0,2,5 or 3 (default: the suite's)")
     p.add_argument("--methods", type=_names, help="only the rows of these methods (a,b)")
-    p.add_argument("--tasks", type=_names, help=f"only these tasks (a,b) of {', '.join(TASKS)}")
+    p.add_argument(
+        "--tasks", type=_names, help=f"only these tasks (a,b) of {', '.join(all_tasks())}"
+    )
     p.add_argument("--rows", type=_names, help="only these rows, by label or slug (a,b)")
     p.add_argument("--out", type=Path, help="storage root (default results/)")
     p.add_argument(
@@ -97,7 +99,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from lwail.methods import all_methods
+    from lwail.registry import all_methods
     from lwail.runner import Resources, run_trials
     from lwail.runs import read_status
     from lwail.suites import DEFAULT_STORAGE, load_suite, plan, select_rows

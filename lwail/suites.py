@@ -171,7 +171,7 @@ def _str_list(data: Mapping[str, Any], key: str, where: str) -> tuple[str, ...]:
 def parse_suite(data: Mapping[str, Any], path: Path) -> Suite:
     """Check every key and value of a suite file's contents; the errors name the file."""
     from lwail.config import SCALES
-    from lwail.tasks import TASKS
+    from lwail.tasks import all_tasks
 
     where = path.name
     _check_keys(data, SUITE_KEYS, where)
@@ -185,8 +185,8 @@ def parse_suite(data: Mapping[str, Any], path: Path) -> Suite:
     if not tasks or len(set(tasks)) != len(tasks):
         raise UserError(f"{where}: tasks must be a non-empty list without repeats")
     for task in tasks:
-        if task not in TASKS:
-            raise UserError(f"{where}: unknown task {task!r}; valid: {', '.join(TASKS)}")
+        if task not in all_tasks():
+            raise UserError(f"{where}: unknown task {task!r}; valid: {', '.join(all_tasks())}")
     columns = _str_list(data, "columns", where) if "columns" in data else tasks
     if len(columns) != len(tasks):
         raise UserError(f"{where}: columns has {len(columns)} names for {len(tasks)} tasks")
@@ -286,7 +286,7 @@ def plan(
     A row whose method is not registered (yet) is an error naming it, unless the slice
     (`methods`, `rows`) leaves that row out."""
     from lwail.config import SCALES, validate
-    from lwail.methods import all_methods
+    from lwail.registry import all_methods
 
     scale = scale or suite.scale
     if scale not in SCALES:

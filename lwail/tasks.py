@@ -7,16 +7,18 @@ tasks; D4RL's data came from -v2, so observation sizes differ for Ant (105 here,
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
-from lwail.errors import choose
+from lwail.errors import UserError, choose
 
 SETTOTALMASS = "compiler attribute 'settotalmass' is deprecated"
 
@@ -176,8 +178,28 @@ def _build() -> dict[str, Task]:
 
 
 TASKS: dict[str, Task] = _build()
+"""The project's tasks; `all_tasks` adds the plugins'."""
+ENTRY_POINT_GROUP = "lwail.tasks"
+
+
+@functools.cache
+def all_tasks() -> dict[str, Task]:
+    """Name -> task: the project's, then those the installed packages declare in the
+    `lwail.tasks` entry-point group (a Task or a sequence of them, as for methods:
+    `lwail.registry`). A plugin may not reuse a name."""
+    tasks = dict(TASKS)
+    for entry in entry_points(group=ENTRY_POINT_GROUP):
+        loaded = entry.load()
+        for task in [loaded] if isinstance(loaded, Task) else loaded:
+            if not isinstance(task, Task):
+                raise UserError(f"entry point {entry.name} = {entry.value} is not a lwail Task")
+            if task.name in tasks:
+                raise UserError(f"two tasks are named {task.name!r}; rename the plugin's")
+            tasks[task.name] = task
+    return tasks
 
 
 def get_task(name: str) -> Task:
     """The task called `name`; an unknown name raises a UserError listing the valid ones."""
-    return TASKS[choose("task", name, tuple(TASKS))]
+    tasks = all_tasks()
+    return tasks[choose("task", name, tuple(tasks))]

@@ -35,8 +35,9 @@ from lwail.config import OffPolicyConfig, scaled
 from lwail.data.demos import expert_demonstrations
 from lwail.errors import RunFailed, UserError
 from lwail.lock import FolderLock
-from lwail.methods import Method, get_method, run_method
+from lwail.methods import Method, run_method
 from lwail.paths import PROJECT_ROOT
+from lwail.registry import get_method
 from lwail.report.frame import load_results, skipped
 from lwail.rewards import EnvReward
 from lwail.runs import CHECKPOINT, Run, read_status, run_state

@@ -140,7 +140,7 @@ def test_train_help_lists_the_choices_and_the_defaults(capsys):
     assert code == 0
     text = " ".join(out.split())  # argparse wraps lines
     for expected in [
-        "method one of: bc, gail, airl",
+        "method one of: lwail, lwail-pwdice, lwail-curl",
         "lwail,",
         "--task TASK one of: hopper, halfcheetah",
         "(default: hopper)",
@@ -185,7 +185,7 @@ def test_methods_show_refuses_an_unknown_method_in_one_line(capsys):
     code, _, err = run_cli(capsys, "methods", "--show", "nope")
     assert code == 2
     assert err.count("\n") == 1
-    assert err.startswith("lwail: error: unknown method 'nope'; valid: bc, gail,")
+    assert err.startswith("lwail: error: unknown method 'nope'; valid: lwail, lwail-pwdice,")
 
 
 def test_device_auto_and_cuda_n(monkeypatch):

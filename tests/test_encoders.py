@@ -10,7 +10,7 @@ import torch
 from lwail.contrastive import CURLConfig, CURLEncoder, PWDICEConfig, pwdice_loss, train_pwdice
 from lwail.data.demos import transitions
 from lwail.data.random import collect_random
-from lwail.methods import get_method
+from lwail.registry import get_method
 from lwail.tasks import get_task
 
 

@@ -12,8 +12,8 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 from baselines.imitation_optional import IMITATION_METHODS, INSTALL_IMITATION
-from lwail.methods import all_methods
 from lwail.paths import PROJECT_ROOT
+from lwail.registry import all_methods
 
 
 def test_the_lock_pins_every_declared_dependency_within_its_range():
@@ -54,7 +54,9 @@ def test_without_imitation_its_methods_are_listed_and_say_how_to_install_it(tmp_
     assert done.returncode == 0 and lines[-2:] == ["exit 0", "exit 2"], done.stdout + done.stderr
     listed = dict(line.split(maxsplit=1) for line in lines[:-2])
     # every method, described as with imitation installed (this process has it)
-    assert listed == {name: method.description for name, method in all_methods().items()}
+    assert listed.keys() == all_methods().keys()
+    for name, method in all_methods().items():
+        assert listed[name].startswith(method.description), name
     assert set(IMITATION_METHODS) <= set(listed)
     errors = [line for line in done.stderr.splitlines() if line.startswith("lwail: error:")]
     assert errors == [

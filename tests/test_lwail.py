@@ -17,7 +17,8 @@ from lwail.buffer import ReplayBuffer, SeedBuffers
 from lwail.config import CriticConfig
 from lwail.critic import Critic
 from lwail.encoders import Identity
-from lwail.methods import get_method, run_method, run_method_seeds
+from lwail.methods import run_method, run_method_seeds
+from lwail.registry import get_method
 from lwail.rewards import SeedRewards, WassersteinReward
 from lwail.tasks import get_task
 from lwail.td3 import TD3

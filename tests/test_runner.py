@@ -24,8 +24,9 @@ from helpers import run_cli
 
 from lwail.config import RunConfig
 from lwail.errors import UserError
-from lwail.methods import METHODS, Method, all_methods
+from lwail.methods import Method
 from lwail.paths import PROJECT_ROOT
+from lwail.registry import all_methods
 from lwail.runner import _locked, run_trials
 from lwail.suites import load_suite, plan
 
@@ -57,7 +58,7 @@ def fakes(monkeypatch):
     all_methods()
     stand_ins = [("fake", fake_train), ("broken", broken_train), ("bad-data", bad_data_train)]
     for name, train in stand_ins:
-        monkeypatch.setitem(METHODS, name, Method(name, RunConfig, train, "a test stand-in"))
+        monkeypatch.setitem(all_methods(), name, Method(name, RunConfig, train, "a test stand-in"))
     CALLS.clear()
     return CALLS
 

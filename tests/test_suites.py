@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from lwail.errors import UserError
-from lwail.methods import all_methods
 from lwail.paths import PROJECT_ROOT
+from lwail.registry import all_methods
 from lwail.report.frame import task_column
 from lwail.suites import load_suite, plan, slugify, suite_names
 

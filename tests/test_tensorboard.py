@@ -12,7 +12,8 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from lwail.checkpoint import load_checkpoint, save_checkpoint
-from lwail.methods import get_method, run_method
+from lwail.methods import run_method
+from lwail.registry import get_method
 from lwail.runs import Run
 
 

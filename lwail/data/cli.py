@@ -18,14 +18,14 @@ from lwail.data.store import (
     verify_local,
 )
 from lwail.errors import UserError
-from lwail.tasks import TASKS, get_task
+from lwail.tasks import all_tasks, get_task
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `data` command group; each leaf sets `func(args) -> int`."""
     data = subparsers.add_parser("data", help="make, import, list and verify datasets")
     commands = data.add_subparsers(dest="data_command", required=True, metavar="COMMAND")
-    tasks = ", ".join(TASKS)
+    tasks = ", ".join(all_tasks())
 
     p = commands.add_parser("random", help="uniform-random-action data (D4RL random-v2 recipe)")
     p.add_argument("task", metavar="TASK", help=tasks)

@@ -33,9 +33,9 @@ OBS_DIM = 4
 
 def maze_of(task: str) -> str | None:
     """The PointMaze layout of a maze2d task ('maze2d-medium-dense' -> 'Medium'), else None."""
-    from lwail.tasks import TASKS
+    from lwail.tasks import all_tasks
 
-    found = TASKS.get(task)
+    found = all_tasks().get(task)
     if found is None or found.family != "maze2d":
         return None
     return found.env_id.removeprefix("PointMaze_").rsplit("-v", 1)[0]  # PointMaze_Medium-v3

@@ -170,11 +170,11 @@ def input_form_grid(scores: pd.DataFrame) -> Grid:
 
 def env_grid(tasks: list[str]) -> Grid:
     """Our environment of each task beside the paper's, and whether they differ."""
-    from lwail.tasks import TASKS
+    from lwail.tasks import all_tasks
 
     rows = []
     for name in sorted(tasks):
-        task = TASKS.get(name)
+        task = all_tasks().get(name)
         paper, paper_dim = PAPER_ENVS.get(name, ("not in the paper", None))
         if name.startswith("maze2d"):
             paper, paper_dim = f"{name} (D4RL)", MAZE_OBS

@@ -1,4 +1,5 @@
-"""TD3 on the true reward and on its sigmoid (Table 10): the project's TD3, same loop as LWAIL."""
+"""`lwail expert train`: an expert policy for recording demonstrations, trained with TD3 on the
+true reward (the bundled `experts/hopper-td3.pt` was made so; see experts/README.md)."""
 
 from __future__ import annotations
 
@@ -7,39 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from lwail.config import OffPolicyConfig, to_dict, validate
-from lwail.methods import Method, register
-from lwail.rewards import EnvReward, SigmoidEnvReward
+from lwail.rewards import EnvReward
 from lwail.runs import Run, read_status
 from lwail.td3 import TD3, save_actor
 from lwail.trainer import train_off_policy
-
-
-def train_td3(config: OffPolicyConfig, run: Run, progress: bool = True) -> None:
-    train_off_policy(config, EnvReward(), run, progress)
-
-
-def train_td3_sigmoid(config: OffPolicyConfig, run: Run, progress: bool = True) -> None:
-    train_off_policy(config, SigmoidEnvReward(), run, progress)
-
-
-register(
-    Method(
-        "td3",
-        OffPolicyConfig,
-        train_td3,
-        "TD3 on the true reward (Table 10)",
-        reward=lambda config, run: EnvReward(),
-    )
-)
-register(
-    Method(
-        "td3-sigmoid",
-        OffPolicyConfig,
-        train_td3_sigmoid,
-        "TD3 on sigmoid(true reward) (Table 10)",
-        reward=lambda config, run: SigmoidEnvReward(),
-    )
-)
 
 
 def train_expert(config: OffPolicyConfig, run_dir: Path, actor_path: Path, command: str) -> Path:
