@@ -5,7 +5,8 @@
 3. a short ICVF pretraining on that random data, which LWAIL's `auto` encoder then finds;
 4. the `demo` suite (LWAIL, BC and GAIL, two seeds) through the runner's Ray executor;
 5. the same three methods at smoke scale, whose curves demo.json records (`smoke_curves`);
-6. the demo report: Markdown, PDF and figures.
+6. the demo report: Markdown, PDF and figures, the demo's curves drawn over the committed
+   quick-scale runs of the same methods on Hopper (`results/quick/`).
 
 Data and encoders live in a private home (`.cache/demo/`), so the demo neither reads nor
 alters the user's datasets, and works on a machine that has downloaded nothing. A rerun keeps
@@ -56,6 +57,9 @@ class DemoConfig:
     results: Path = PROJECT_ROOT / "results" / "demo"
     """Run folders (`<results>/demo/<scale>/...`), `report/`, and `demo.json`: the step times,
     commit, machine and smoke curves of the last invocation that trained runs."""
+    context: Path = PROJECT_ROOT / "results" / "quick"
+    """Committed quick-scale runs; those of the demo's methods on its task are drawn behind its
+    curves, and say where they go after its 30k env steps."""
     home: Path = field(default_factory=lambda: cache_dir() / "demo")
     """The private data home: Minari datasets under `minari/`, encoders under `encoders/`."""
     executor: str = "ray"
@@ -133,7 +137,8 @@ def run_demo(config: DemoConfig) -> Path:
             ):
                 smoke = smoke_curves(suite, Path(storage))
         with steps("report"):
-            built = build_report(config.results, config.results / "report", DEMO_SUITE)
+            report = config.results / "report"
+            built = build_report(config.results, report, DEMO_SUITE, config.context)
         record: dict[str, Any] = {
             "command": "lwail demo",
             "scale": config.scale,

@@ -1,15 +1,24 @@
-"""`lwail demo`: its numbers do not hang on the thread count."""
+"""`lwail demo`: its numbers do not hang on the thread count, and its report draws the longer
+runs of its methods behind its own."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+import pytest
 import torch
 
 from lwail.config import LWAILConfig, scaled
-from lwail.demo import torch_threads
+from lwail.demo import DEMO_SUITE, torch_threads
 from lwail.encoders import train_task_encoder
+from lwail.io import write_json, write_text
 from lwail.paths import data_home
+from lwail.report.build import build_report
+from lwail.report.cells import with_settings
+from lwail.report.context import after_budget, longer_runs
+from lwail.report.frame import final_scores, load_results
+from lwail.report.tables import Budget
 from lwail.tasks import get_task
 
 ICVF_STEPS = 10
@@ -35,3 +44,79 @@ def test_an_icvf_is_the_same_on_one_thread_as_on_two(tmp_path: Path) -> None:
         assert weights.numpy().tobytes() == two["state_dict"][name].numpy().tobytes(), name
     del one["metadata"]["wall_time_s"], two["metadata"]["wall_time_s"]
     assert {**one, "state_dict": None} == {**two, "state_dict": None}
+
+
+def write_run(
+    root: Path,
+    name: str,
+    method: str,
+    scale: str,
+    curve: dict[int, float],
+    status_steps: int | None = None,
+    **config: Any,
+) -> None:
+    """A complete hopper run folder, seed 0, as lwail/runs.py writes it (the fields the report
+    reads); a run at demo scale is the demo suite's row `name`."""
+    folder = root / name / "hopper" / "seed0"
+    budget = {"demo": 30_000, "quick": 200_000}[scale]
+    labels = {"suite": DEMO_SUITE, "row": name, "scale": scale} if scale == "demo" else {}
+    full = {"task": "hopper", "seed": 0, "scale": scale, "total_steps": budget, **config}
+    write_json(folder / "config.json", {"method": method, "labels": labels, "config": full})
+    rows = "".join(f"{step},{score}\n" for step, score in curve.items())
+    write_text(folder / "curve.csv", "step,normalized_score\n" + rows)
+    steps = {"steps": status_steps} if status_steps else {}
+    write_json(folder / "status.json", {"status": "complete", **steps})
+
+
+DEMO_BUDGET = Budget("demo", 30_000)
+LWAIL_QUICK = [0, 5, 30, 40, 25, 15, 35, 60, 55, 70, 80]
+"""LWAIL at quick scale, every 20k env steps: above BC's final score (20) from 40k, below it
+at 80k-100k, above it for good from 120k; above GAIL's (50) for good from 140k."""
+
+
+@pytest.fixture(scope="module")
+def demo_and_quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A demo's runs (LWAIL, BC, GAIL at 30k) and a quick tree: the same three methods at 200k,
+    and LWAIL with another critic input, whose curve must stay out of the demo's report."""
+    demo, quick = tmp_path_factory.mktemp("demo"), tmp_path_factory.mktemp("quick")
+    every_3k = range(0, 30_001, 3_000)
+    write_run(demo, "LWAIL", "lwail", "demo", {step: step / 3_000 for step in every_3k})
+    write_run(demo, "BC", "bc", "demo", {0: 1.0, 150: 30.0, 300: 40.0}, status_steps=300)
+    write_run(demo, "GAIL", "gail", "demo", {step: 3.0 for step in every_3k})
+    every_20k = range(0, 200_001, 20_000)
+    write_run(quick, "lwail", "lwail", "quick", dict(zip(every_20k, LWAIL_QUICK, strict=True)))
+    write_run(quick, "bc", "bc", "quick", {0: 1, 100: 19, 200: 20, 300: 21}, status_steps=300)
+    write_run(quick, "gail", "gail", "quick", {0: 2, 100_000: 49, 150_000: 50, 200_000: 51})
+    difference = {"critic": {"input_form": "difference"}}
+    write_run(quick, "lwail-difference", "lwail", "quick", {s: 99 for s in every_20k}, **difference)
+    return demo, quick
+
+
+def test_after_30k_steps_names_where_lwail_passes_each_baseline_for_good(
+    demo_and_quick: tuple[Path, Path],
+) -> None:
+    demo, quick = demo_and_quick
+    mine = with_settings(final_scores(load_results(demo)))
+    longer = longer_runs(load_results(quick), mine, DEMO_BUDGET)
+    assert sorted(longer["run"].unique()) == [f"{m}/hopper/seed0" for m in ("bc", "gail", "lwail")]
+    assert after_budget(longer, "LWAIL", DEMO_BUDGET) == (
+        "After 30k env steps: in the quick-scale runs of these methods on hopper (200k env "
+        "steps, seed 0), LWAIL goes from 5.0 at 20k to a final score of 68.3; it is above BC's "
+        "final score (20.0) for good from 120k env steps, and above GAIL's final score (50.0) "
+        "for good from 140k env steps."
+    )
+    assert after_budget(longer, "BC", DEMO_BUDGET) == ""  # its steps are gradient batches
+
+
+def test_the_demo_report_draws_its_curves_over_the_longer_runs(
+    demo_and_quick: tuple[Path, Path], tmp_path: Path
+) -> None:
+    demo, quick = demo_and_quick
+    built = build_report(demo, tmp_path, DEMO_SUITE, context=quick)
+    figure = tmp_path / "figures" / "demo-demo-curves.png"
+    assert figure in built.figures and figure.stat().st_size > 0
+    markdown = built.markdown.read_text()
+    caption = markdown[markdown.index("![demo-demo-curves]") :].split("\n\n")[1]
+    assert "Dashed, behind them" in caption and "lwail/hopper/seed0" in caption
+    assert "lwail-difference" not in caption
+    assert "above GAIL's final score (50.0) for good from 140k env steps" in markdown

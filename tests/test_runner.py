@@ -328,7 +328,8 @@ def test_the_demo_runs_end_to_end_with_the_bundled_expert(capsys, tmp_path, ray_
     assert out.strip().splitlines()[-1].endswith(f"report: {results}/report/REPORT.md "
                                                  f"({results}/report/REPORT.pdf)")  # fmt: skip
     record = json.loads((results / "demo.json").read_text())
-    assert record["runs"]["complete"] == 6 and len(record["steps_s"]) == 5
+    assert record["runs"]["complete"] == 6 and len(record["steps_s"]) == 6
+    assert sorted(record["smoke_curves"]) == ["BC", "GAIL", "LWAIL"]
     report = (results / "report" / "REPORT.md").read_text()
     assert "Demo: LWAIL, BC and GAIL on Hopper" in report
     assert list((results / "report" / "figures").glob("demo-smoke-curves.*"))

@@ -18,6 +18,7 @@ from lwail.errors import choose
 from lwail.paths import PROJECT_ROOT
 from lwail.report import sections as make
 from lwail.report.cells import FIGURES, cell_matches, one_per_seed, with_settings
+from lwail.report.context import Context, load_context
 from lwail.report.data import write_data
 from lwail.report.document import Document, Section, Text, write_figures, write_markdown
 from lwail.report.frame import NO_SUITE, counted, final_scores, load_results, skipped
@@ -45,14 +46,18 @@ class Built:
     skipped: int
 
 
-def build_report(results: Path, out: Path, suite: str | None = None) -> Built:
+def build_report(
+    results: Path, out: Path, suite: str | None = None, context: Path | None = None
+) -> Built:
     """Read `results`, write out/REPORT.md, out/REPORT.pdf, out/figures/*.png|pdf and the
     scores as CSV (`lwail.report.data`). `suite`: a paper table or figure (table4 ... table10,
     figure8, figure9) shows only it, from every run; another suite the runs name keeps only
-    its runs."""
+    its runs. `context`: a results folder whose longer runs of the same methods and tasks are
+    drawn behind the curves of the runs' own grids (`lwail.report.context`)."""
     results, out = Path(results), Path(out)
     paper = paper_tables()
     frame = load_results(results)
+    context_runs = load_context(Path(context)) if context is not None else None
     shown = [*paper, *FIGURES]
     if suite is not None:
         named = sorted(set(frame["suite"].dropna()) - set(shown) - {NO_SUITE})
@@ -66,7 +71,9 @@ def build_report(results: Path, out: Path, suite: str | None = None) -> Built:
     filled = one_per_seed(matches)
     views = table_views(filled, [paper[name] for name in paper if name in shown])
     with matplotlib.rc_context(RC):
-        document = assemble(frame, scores, matches, filled, views, paper, shown, results)
+        document = assemble(
+            frame, scores, matches, filled, views, paper, shown, results, context_runs
+        )
         figures = write_figures(document, out)
         write_markdown(document, out / "REPORT.md")
         pdf = write_pdf(document, out)
@@ -86,9 +93,11 @@ def assemble(
     paper: dict[str, PaperTable],
     shown: list[str],
     results: Path,
+    context: Context | None = None,
 ) -> Document:
     """The title page and the sections of the paper tables and figures in `shown`; with more
-    than one shown (no --suite of the paper's), the heat map and the runs' own grids too."""
+    than one shown (no --suite of the paper's), the heat map and the runs' own grids too (with
+    `context`'s longer runs behind them)."""
     found = [v for v in verdicts(filled, quoted_numbers(paper)) if v.claim.suite in shown]
     curves = make.evaluations(counted(frame), filled)
     experts = make.expert_scores(scores)
@@ -103,7 +112,7 @@ def assemble(
         sections.append(make.pseudo_reward_section(curves, filled, claims, shown))
     if len(shown) > 1:
         sections.append(make.heatmap_section(scores, results))
-        sections.append(make.other_grids_section(scores, frame))
+        sections.append(make.other_grids_section(scores, frame, context))
     sections.append(make.provenance_section(scores, matches, filled))
     sections += [make.data_section(), make.skipped_section(frame)]
     return Document(TITLE, make.front_page(frame, scores, found, results), sections)

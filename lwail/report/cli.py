@@ -1,4 +1,4 @@
-"""`lwail report [--suite NAME] [--results DIR] [--out DIR]`."""
+"""`lwail report [--suite NAME] [--results DIR] [--out DIR] [--context DIR]`."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     from lwail.report.build import build_report
 
     start = time.perf_counter()
-    built = build_report(Path(args.results), Path(args.out), args.suite)
+    context = Path(args.context) if args.context else None
+    built = build_report(Path(args.results), Path(args.out), args.suite, context)
     print(
         f"report written: {built.markdown}, {built.pdf}, {len(built.figures)} figure files and "
         f"{', '.join(p.name for p in built.data)} ({built.counted} runs counted, "
@@ -42,5 +43,10 @@ def register(commands: Any) -> None:
         "--out",
         default=str(PROJECT_ROOT / "report" / "out"),
         help="where the report goes (default: report/out/)",
+    )
+    parser.add_argument(
+        "--context",
+        help="a results folder whose longer runs of the same methods and tasks are drawn "
+        "behind the curves of the runs' own grids (`lwail demo`: results/quick)",
     )
     parser.set_defaults(func=cmd_report)

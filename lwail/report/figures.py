@@ -23,7 +23,7 @@ from matplotlib.ticker import FuncFormatter
 
 from lwail.report.frame import BATCH_STEPS, correlation
 from lwail.report.stats import MIN_SEEDS
-from lwail.report.tables import PAPER_STEPS
+from lwail.report.tables import PAPER_STEPS, budgets
 
 if TYPE_CHECKING:
     from lwail.maze2d import Layout
@@ -62,18 +62,23 @@ def _steps(x: float) -> str:
 
 
 def draw_seeds(
-    ax: Axes, runs: pd.DataFrame, value: str, color: str | None = None, style: str = "-"
+    ax: Axes,
+    runs: pd.DataFrame,
+    value: str,
+    color: str | None = None,
+    style: str = "-",
+    alpha: float = 0.9,
 ) -> str:
     """`value` against step: each seed (run) on its own below MIN_SEEDS, else the mean and a
     ± std band. Returns the colour used."""
     if runs["run"].nunique() >= MIN_SEEDS:
         stats = band(runs, value)
-        (line,) = ax.plot(stats["step"], stats["mean"], style, color=color, lw=1.2)
+        (line,) = ax.plot(stats["step"], stats["mean"], style, color=color, lw=1.2, alpha=alpha)
         low, high = stats["mean"] - stats["std"], stats["mean"] + stats["std"]
-        ax.fill_between(stats["step"], low, high, color=line.get_color(), alpha=0.2, lw=0)
+        ax.fill_between(stats["step"], low, high, color=line.get_color(), alpha=alpha / 4, lw=0)
         return line.get_color()
     for _, run in runs.dropna(subset=[value]).groupby("run"):
-        (line,) = ax.plot(run["step"], run[value], style, color=color, lw=1.0, alpha=0.9)
+        (line,) = ax.plot(run["step"], run[value], style, color=color, lw=1.0, alpha=alpha)
         color = line.get_color()
     return color or "black"
 
@@ -91,11 +96,14 @@ def learning_curves(
     title: str,
     paper: pd.DataFrame | None = None,
     experts: dict[str, float] | None = None,
+    behind: pd.DataFrame | None = None,
 ) -> Figure:
     """Normalized score against step per task column that has runs, one colour per row. BC's
     rows get panels of their own, their x axis gradient batches. The expert data's own score
     (the ceiling) is a black dotted line; the paper's final value, where given, a marker of the
-    row's colour at its budget, 1M env steps."""
+    row's colour at its budget, 1M env steps. `behind`: longer runs of the same rows
+    (`lwail.report.context`), dashed and faint in the row's colour, with a grey line at the
+    env-step budget of `runs`."""
     batch = runs["row"].isin(set(runs[runs["method"].isin(BATCH_STEPS)]["row"]))
     panels = [
         (column, batches)
@@ -109,13 +117,19 @@ def learning_curves(
         axes[0].text(0.5, 0.5, "no complete runs", ha="center", transform=axes[0].transAxes)
     colors = {row: f"C{i % 10}" for i, row in enumerate(rows)}
     drawn: dict[str, str] = {}
-    ceiling = marked = False
+    ceiling = marked = longer = False
     for ax, (column, batches) in zip(axes, panels, strict=False):
         here = runs[(runs["column"] == column) & (batch == batches)]
+        behind_here = False
         for row in rows:
             these = here[here["row"] == row]
             if these.empty:
                 continue
+            if behind is not None:
+                past = behind[(behind["column"] == column) & (behind["row"] == row)]
+                if not past.empty:
+                    draw_seeds(ax, past, "normalized_score", colors[row], "--", alpha=0.45)
+                    behind_here = longer = True
             draw_seeds(ax, these, "normalized_score", colors[row])
             drawn[row] = f"{row} ({seeds_text(runs[runs['row'] == row])})"
             value = _paper_value(paper, row, column)
@@ -125,6 +139,8 @@ def learning_curves(
         if experts and column in experts:
             ax.axhline(experts[column], color="black", ls=":", lw=1)
             ceiling = True
+        if behind_here and not batches:
+            ax.axvline(here["budget"].max(), color=TRUE_COLOR, lw=0.8)
         ax.set_title(column + (" (BC: batches)" if batches else ""))
         ax.set(xlabel="gradient batch" if batches else "env step", ylabel="normalized score")
     handles = [Line2D([], [], color=colors[r], label=drawn[r]) for r in rows if r in drawn]
@@ -132,6 +148,10 @@ def learning_curves(
         handles.append(Line2D([], [], color="black", ls=":", label="expert data (ceiling)"))
     if marked:
         handles.append(Line2D([], [], color="gray", marker="D", ls="", label="paper, at 1M steps"))
+    if longer and behind is not None:
+        scales = ", ".join(sorted({b.scale for b in budgets(behind)}))
+        label = f"dashed: {scales} scale ({seeds_text(behind)})"
+        handles.append(Line2D([], [], color="gray", ls="--", alpha=0.45, label=label))
     if handles:
         figure.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 3))
     figure.suptitle(title, fontsize=9)

@@ -15,6 +15,7 @@ import pandas as pd
 from lwail.paths import PROJECT_ROOT
 from lwail.report import provenance
 from lwail.report.cells import FIGURES, paper_grids
+from lwail.report.context import Context, after_budget, longer_runs
 from lwail.report.data import DATA_FILES
 from lwail.report.document import Block, Plot, Section, Table, Text
 from lwail.report.figures import learning_curves, pseudo_reward_figure, reward_heatmap
@@ -314,9 +315,13 @@ def _layout(task: str) -> Layout:
     return layout(maze_of(task))
 
 
-def other_grids_section(scores: pd.DataFrame, frame: pd.DataFrame) -> Section:
+def other_grids_section(
+    scores: pd.DataFrame, frame: pd.DataFrame, context: Context | None = None
+) -> Section:
     """The runs' own grids that are not the paper's (a suite file's rows by label, or runs
-    without a suite by method and setting), with learning curves per task."""
+    without a suite by method and setting), with learning curves per task; with a `context`,
+    its longer runs of the same rows behind the curves, and what they show after the grid's
+    budget for the suite's first row."""
     from lwail.suites import load_suite, suite_names
 
     section = Section("Our other grids: every run by its own suite")
@@ -328,7 +333,8 @@ def other_grids_section(scores: pd.DataFrame, frame: pd.DataFrame) -> Section:
     runs = counted(frame)
     experts = expert_scores(scores)
     for name, mine in grids:
-        title = load_suite(name).title if name in suite_names() else f"Suite {name}"
+        suite = load_suite(name) if name in suite_names() else None
+        title = suite.title if suite else f"Suite {name}"
         if name == NO_SUITE:
             title = "Runs made outside a suite, by method and setting"
         spec = runs_spec(name, title, mine)
@@ -338,16 +344,29 @@ def other_grids_section(scores: pd.DataFrame, frame: pd.DataFrame) -> Section:
             caption = f"{title}: final scores, {budget}"
             section.blocks.append(Table(caption, cells_grid(table_cells(here, spec), spec, budget)))
             curves = runs.drop(columns="row").merge(here[["run", "row"]], on="run")
+            longer = longer_runs(context.frame, here, budget) if context else None
             short = f"{name if name != NO_SUITE else 'outside a suite'}, {budget}"
-            figure = learning_curves(curves, spec.rows, spec.columns, short, None, experts)
+            figure = learning_curves(curves, spec.rows, spec.columns, short, None, experts, longer)
             plot = (
                 f"{title}: normalized score over training, {budget}: each seed drawn where a "
                 f"task has fewer than {MIN_SEEDS}, else mean ± std; dotted: the expert data's "
                 "own score."
             )
+            if context and longer is not None and not longer.empty:
+                plot += (
+                    f" Dashed, behind them: the longer runs of the same methods and settings "
+                    f"in `{context.folder}` ({', '.join(sorted(longer['run'].unique()))}), "
+                    "with their own expert data and encoder; the grey line marks this budget."
+                )
             twice = [b.scale for b in here_budgets].count(budget.scale) > 1
             at = f"{budget.scale}-{budget.short}" if twice else budget.scale
             section.blocks.append(Plot(slug(f"{name}-{at}-curves"), plot, figure))
+            if (
+                suite
+                and longer is not None
+                and (after := after_budget(longer, suite.rows[0].label, budget))
+            ):
+                section.blocks.append(Text(after))
     if not grids:
         section.blocks.append(Text("None: every run was made by a paper table's suite."))
     return section
