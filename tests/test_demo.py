@@ -1,8 +1,9 @@
-"""`lwail demo`: its numbers do not hang on the thread count, and its report draws the longer
-runs of its methods behind its own."""
+"""`lwail demo`: its committed reference describes today's training code, and its numbers do
+not hang on the thread count."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -10,16 +11,46 @@ import pytest
 import torch
 
 from lwail.config import LWAILConfig, scaled
-from lwail.demo import DEMO_SUITE, torch_threads
+from lwail.demo import BUNDLED_EXPERT, DEMO_SUITE, record_demonstration, smoke_curves, torch_threads
 from lwail.encoders import train_task_encoder
 from lwail.io import write_json, write_text
-from lwail.paths import data_home
+from lwail.paths import PROJECT_ROOT, data_home
 from lwail.report.build import build_report
 from lwail.report.cells import with_settings
 from lwail.report.context import after_budget, longer_runs
 from lwail.report.frame import final_scores, load_results
 from lwail.report.tables import Budget
+from lwail.runs import machine
+from lwail.suites import load_suite
 from lwail.tasks import get_task
+
+REFERENCE = PROJECT_ROOT / "results" / "demo-reference"
+SAME_KERNELS = ("cpu", "torch", "libraries")
+"""What decides a run's last bits besides the code: the CPU model's float kernels, the versions."""
+
+
+def test_the_committed_demo_reference_is_of_todays_training_code(tmp_path: Path) -> None:
+    """results/demo-reference/demo.json records the smoke-scale curves its `make demo` trained
+    (`smoke_curves`); trained again here they must be the same to the last bit. A change to what
+    the training code computes fails this until the reference is remade."""
+    reference = json.loads((REFERENCE / "demo.json").read_text())
+    made_on, here = reference["machine"], machine()
+    if any(made_on.get(key) != here[key] for key in SAME_KERNELS):
+        made = ", ".join(f"{key} {made_on.get(key)}" for key in SAME_KERNELS)
+        pytest.skip(f"the reference's last bits are those of its machine ({made})")
+    with data_home(tmp_path / "home"):
+        record_demonstration(get_task("hopper"), BUNDLED_EXPERT)
+        curves = smoke_curves(load_suite(DEMO_SUITE), tmp_path / "runs")
+    recorded = reference["smoke_curves"]
+    changed = sorted(row for row in {*curves, *recorded} if curves.get(row) != recorded.get(row))
+    if changed:
+        pytest.fail(
+            f"results/demo-reference/ is stale: the smoke-scale curves of {', '.join(changed)} "
+            f"differ from those of commit {reference['commit']}; run `make demo` and commit "
+            "results/demo as results/demo-reference (README.md, 'The demo')",
+            pytrace=False,
+        )
+
 
 ICVF_STEPS = 10
 """Each step runs every matrix product of the ICVF update, so a rounding that hangs on the
