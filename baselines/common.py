@@ -1,9 +1,9 @@
-"""What the baselines share: the evaluation protocol and its logging, the train log fed from
-SB3/imitation loggers, SB3's PPO as a generator (config, venv, eval callback), a VecEnv wrapper
-that records every transition and may replace the reward, and expert index draws.
+"""What the baselines share: the train log fed from SB3/imitation loggers, SB3's PPO as a
+generator (config, venv, eval callback), a VecEnv wrapper that records every transition and may
+replace the reward, and expert index draws.
 
-Every method evaluates with `lwail.evaluation.evaluate` on its own env (first reset seeded
-seed + 100, deterministic actions), so all curves have the same columns and meaning.
+Every method evaluates through `lwail.evaluation.Evaluations` (first reset seeded seed + 100,
+deterministic actions), so all curves have the same columns and meaning.
 """
 
 from __future__ import annotations
@@ -21,78 +21,19 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from torch import Tensor, nn
 
 from lwail.buffer import ReplayBuffer
-from lwail.config import RunConfig
 from lwail.errors import UserError
-from lwail.evaluation import PairScorer, evaluate
-from lwail.progress import Progress
+from lwail.evaluation import Evaluations
 from lwail.runs import Run, check_finite
 from lwail.tasks import Task
 from lwail.trainer import TRUE_REWARD
 
 Activation = Literal["tanh", "relu"]
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
-
-
-class Evaluations:
-    """The run's evaluations: evaluate, NaN-check, log the curve row, report progress."""
-
-    def __init__(
-        self,
-        config: RunConfig,
-        task: Task,
-        run: Run,
-        progress: Progress,
-        scorer: PairScorer | None = None,
-        obs_filter: Callable[[np.ndarray], np.ndarray] | None = None,
-    ) -> None:
-        """`obs_filter` maps the env's observation to what an SB3 policy takes (WDAIL's
-        VecNormalize statistics); the scorer still sees raw observations."""
-        self.config, self.task, self.run, self.progress = config, task, run, progress
-        self.scorer, self.obs_filter = scorer, obs_filter
-        self.env = task.make_env()
-        self.last: tuple[int, dict[str, float]] | None = None
-
-    def __call__(self, step: int, policy: Callable[[Any], Any]) -> dict[str, float]:
-        stats = evaluate(
-            policy,
-            self.env,
-            self.task,
-            self.config.eval_episodes,
-            seed=self.config.seed + 100,
-            scorer=self.scorer,
-        )
-        check_finite(stats, step, "evaluation")
-        self.run.log_eval({"step": step, **stats})
-        self.progress.evaluated(step, stats)
-        self.last = (step, stats)
-        return stats
-
-    def sb3(self, step: int, policy: BasePolicy) -> dict[str, float]:
-        """Evaluate an SB3 policy's deterministic actions; its train/eval mode is restored after
-        (BC's RunningNorm would otherwise stop updating once `predict` set eval mode)."""
-        prepare = self.obs_filter or (lambda obs: obs)
-        training = policy.training
-        try:
-            return self(step, lambda obs: policy.predict(prepare(obs), deterministic=True)[0])
-        finally:
-            policy.set_training_mode(training)
-
-    def finish(self) -> None:
-        """End the run with the last evaluation as its result, at the true step count."""
-        assert self.last is not None, "no evaluation ran"
-        step, stats = self.last
-        self.progress.close()
-        self.run.finish(
-            final_return=stats["return"],
-            final_normalized_score=stats["normalized_score"],
-            steps=step,
-        )
 
 
 class TrainLog(KVWriter):

@@ -94,7 +94,6 @@ from torch.utils.data import DataLoader, RandomSampler
 from baselines.common import (
     Activation,
     EvaluateOnRollouts,
-    Evaluations,
     PPOConfig,
     TrainLog,
     check_ppo,
@@ -110,6 +109,7 @@ from lwail.data.demos import expert_dataset_id, select_trajectories
 from lwail.data.store import load_episodes
 from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
+from lwail.evaluation import Evaluations
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.runs import Run, check_finite

@@ -47,7 +47,7 @@ from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demos import demonstrations_for
 from lwail.encoders import Identity, embed, encoder_for
 from lwail.errors import UserError
-from lwail.evaluation import evaluate
+from lwail.evaluation import Evaluations
 from lwail.methods import Method
 from lwail.nets import mlp
 from lwail.progress import Progress
@@ -324,7 +324,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
     demos = demonstrations_for(config, task)
     device = torch.device(config.device)
     generator = torch.Generator(device=device).manual_seed(config.seed)
-    env, eval_env = task.make_env(), task.make_env()
+    env = task.make_env()
     low, high = env.action_space.low, env.action_space.high
     agent = IQLearn(
         obs_dim=task.obs_dim,
@@ -348,11 +348,8 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
         with torch.no_grad():
             return agent.actor.deterministic(as_tensor(obs)).cpu().numpy()
 
-    def evaluation(step: int) -> dict[str, float]:
-        stats = evaluate(policy, eval_env, task, config.eval_episodes, seed=config.seed + 100)
-        check_finite(stats, step, "evaluation")
-        run.log_eval({"step": step, **stats})
-        return stats
+    # its line goes to the loop's bar, made once the step to start from is known
+    evaluations = Evaluations(config, task, run, progress=None)
 
     stats_log = TrainStats(run, "IQ-Learn update")
     if run.begin(resumable=True):  # the folder's checkpoint (`lwail.checkpoint`)
@@ -360,9 +357,11 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
         agent.load_state_dict(state["agent"])
         buffer.load_state_dict(state["buffer"])
         obs, episode_return = restore_env(env, state["env"], config.seed)
-        done, stats = state["step"], state["evaluation"]
+        done = state["step"]
+        evaluations.last = (done, state["evaluation"])
     else:
-        done, stats = 0, evaluation(0)
+        done = 0
+        evaluations(0, policy)
         obs, _ = env.reset(seed=config.seed)
         episode_return = 0.0
     bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, done=done)
@@ -390,7 +389,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
         stats_log.step(step)
 
         if step % config.eval_every == 0 or step == config.total_steps:
-            stats = evaluation(step)
+            stats = evaluations(step, policy)
             save_checkpoint(
                 run,
                 step,
@@ -406,11 +405,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
         elif step % 100 == 0:
             bar.advance_to(step)
     bar.close()
-    run.finish(
-        final_return=stats["return"],
-        final_normalized_score=stats["normalized_score"],
-        steps=config.total_steps,
-    )
+    evaluations.finish()
 
 
 def train_iqlearn(config: IQLearnConfig, run: Run, progress: bool = True) -> None:

@@ -42,7 +42,6 @@ from torch import Tensor
 from baselines.common import (
     SB3_PPO,
     EvaluateOnRollouts,
-    Evaluations,
     PPOConfig,
     TrainLog,
     TransitionVecEnv,
@@ -60,6 +59,7 @@ from lwail.buffer import ReplayBuffer
 from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import CriticConfig, EncoderConfig, RunConfig
 from lwail.errors import UserError
+from lwail.evaluation import Evaluations
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rewards import WassersteinReward

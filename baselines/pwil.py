@@ -67,13 +67,14 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from baselines.common import Evaluations, draw_indices
+from baselines.common import draw_indices
 from baselines.sac import SAC
 from lwail.buffer import ReplayBuffer
 from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import OffPolicyConfig, RunConfig, to_dict
 from lwail.data.demos import Demonstrations, demonstrations_for
 from lwail.errors import UserError
+from lwail.evaluation import Evaluations
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rewards import EnvReward

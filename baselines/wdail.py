@@ -64,7 +64,6 @@ from torch import Tensor, nn
 from baselines.common import (
     SB3_PPO,
     EvaluateOnRollouts,
-    Evaluations,
     PPOConfig,
     TrainLog,
     TransitionVecEnv,
@@ -85,6 +84,7 @@ from lwail.critic import gradient_penalty
 from lwail.data.demos import Demonstrations, demonstrations_for
 from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
+from lwail.evaluation import Evaluations
 from lwail.methods import Method
 from lwail.nets import mlp
 from lwail.progress import Progress

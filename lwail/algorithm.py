@@ -26,14 +26,14 @@ from lwail.buffer import ReplayBuffer, to_device
 from lwail.config import LWAILConfig
 from lwail.data.demos import demonstrations_for
 from lwail.encoders import encoder_for
-from lwail.evaluation import evaluate
+from lwail.evaluation import Evaluations
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rewards import WassersteinReward
 from lwail.runs import Run, TrainStats
 from lwail.tasks import Task, get_task
 from lwail.td3 import TD3
-from lwail.trainer import make_agent, train_off_policy
+from lwail.trainer import make_agent, scorer_on, train_off_policy
 
 
 def wasserstein_reward(
@@ -62,7 +62,7 @@ def train_reference(config: LWAILConfig, run: Run, progress: bool = True) -> TD3
     device = torch.device(config.device)
     reward = wasserstein_reward(config, task, config.learning_starts)  # lines 1-4
     agent = make_agent(config)  # line 5's TD3: actor, twin Q, their targets
-    env, eval_env = task.make_env(), task.make_env()
+    env = task.make_env()
     env.action_space.seed(config.seed)
     rng = np.random.default_rng(config.seed)  # exploration: warm-up actions and noise
     capacity = min(config.td3.buffer_size, config.total_steps)
@@ -71,23 +71,16 @@ def train_reference(config: LWAILConfig, run: Run, progress: bool = True) -> TD3
     low, high = env.action_space.low, env.action_space.high
     noise_std = config.td3.exploration_noise * float(high[0])
 
-    def evaluation(step: int) -> dict[str, float]:
-        stats = evaluate(
-            lambda obs: agent.act(to_device(obs, device)).cpu().numpy(),
-            eval_env,
-            task,
-            config.eval_episodes,
-            seed=config.seed + 100,
-            scorer=lambda o, n: reward.evaluation_stats(o.to(device), n.to(device)),
-        )
-        run.log_eval({"step": step, **stats})
-        return stats
+    bar = Progress(config.total_steps, f"{task.name} s{config.seed} reference", progress)
+    evaluations = Evaluations(config, task, run, bar, scorer=scorer_on(reward, device))
+
+    def policy(obs: np.ndarray) -> np.ndarray:  # deterministic, for evaluation
+        return agent.act(to_device(obs, device)).cpu().numpy()
 
     run.begin()
-    last = evaluation(0)
+    evaluations(0, policy)
     obs, _ = env.reset(seed=config.seed)
     episode_return = 0.0
-    bar = Progress(config.total_steps, f"{task.name} s{config.seed} reference", progress)
     for step in range(1, config.total_steps + 1):
         # Act: uniform random during the warm-up, then the actor plus Gaussian noise.
         if step <= config.start_steps:
@@ -123,17 +116,11 @@ def train_reference(config: LWAILConfig, run: Run, progress: bool = True) -> TD3
         train_log.step(step)
 
         if step % config.eval_every == 0 or step == config.total_steps:
-            last = evaluation(step)
-            bar.evaluated(step, last)
+            evaluations(step, policy)
         elif step % 100 == 0:
             bar.advance_to(step)
-    bar.close()
     reward.save(run.out)
-    run.finish(
-        final_return=last["return"],
-        final_normalized_score=last["normalized_score"],
-        steps=config.total_steps,
-    )
+    evaluations.finish()
     return agent
 
 

@@ -1,14 +1,20 @@
-"""The evaluation protocol shared by every method: deterministic episodes on their own env."""
+"""The evaluation protocol shared by every method and loop: deterministic episodes on their own
+env, the first reset seeded seed + 100, each evaluation one row of the run's curve."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
+from stable_baselines3.common.policies import BasePolicy
 from torch import Tensor
 
+from lwail.config import RunConfig
+from lwail.progress import Progress
+from lwail.runs import Run, check_finite
 from lwail.tasks import Task
 
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -54,3 +60,63 @@ def evaluate(
         as_tensor = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32)  # noqa: E731
         stats.update(scorer(as_tensor(obs_seen), as_tensor(next_seen)))
     return stats
+
+
+class Evaluations:
+    """The run's evaluations: evaluate, NaN-check, log the curve row, report progress."""
+
+    def __init__(
+        self,
+        config: RunConfig,
+        task: Task,
+        run: Run,
+        progress: Progress | None,
+        scorer: PairScorer | None = None,
+        obs_filter: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> None:
+        """`progress`: the bar each evaluation writes its line to (None: the caller writes it,
+        as the K-seed loop does with the seeds' mean). `obs_filter` maps the env's observation
+        to what an SB3 policy takes (WDAIL's VecNormalize statistics); the scorer still sees
+        raw observations."""
+        self.config, self.task, self.run, self.progress = config, task, run, progress
+        self.scorer, self.obs_filter = scorer, obs_filter
+        self.env = task.make_env()
+        self.last: tuple[int, dict[str, float]] | None = None
+
+    def __call__(self, step: int, policy: Callable[[Any], Any]) -> dict[str, float]:
+        stats = evaluate(
+            policy,
+            self.env,
+            self.task,
+            self.config.eval_episodes,
+            seed=self.config.seed + 100,
+            scorer=self.scorer,
+        )
+        check_finite(stats, step, "evaluation")
+        self.run.log_eval({"step": step, **stats})
+        if self.progress is not None:
+            self.progress.evaluated(step, stats)
+        self.last = (step, stats)
+        return stats
+
+    def sb3(self, step: int, policy: BasePolicy) -> dict[str, float]:
+        """Evaluate an SB3 policy's deterministic actions; its train/eval mode is restored after
+        (BC's RunningNorm would otherwise stop updating once `predict` set eval mode)."""
+        prepare = self.obs_filter or (lambda obs: obs)
+        training = policy.training
+        try:
+            return self(step, lambda obs: policy.predict(prepare(obs), deterministic=True)[0])
+        finally:
+            policy.set_training_mode(training)
+
+    def finish(self) -> None:
+        """End the run with the last evaluation as its result, at the true step count."""
+        assert self.last is not None, "no evaluation ran"
+        step, stats = self.last
+        if self.progress is not None:
+            self.progress.close()
+        self.run.finish(
+            final_return=stats["return"],
+            final_normalized_score=stats["normalized_score"],
+            steps=step,
+        )

@@ -32,7 +32,7 @@ import torch
 from lwail.buffer import ReplayBuffer, SeedBuffers, to_device
 from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import COMPILE_MIN_UPDATES, OffPolicyConfig
-from lwail.evaluation import evaluate
+from lwail.evaluation import Evaluations, PairScorer
 from lwail.profiling import Stopwatch
 from lwail.progress import Progress
 from lwail.rewards import RewardSource, SeedRewards
@@ -201,10 +201,10 @@ class Seed:
     reward: RewardSource
     run: Run
     env: gym.Env
-    eval_env: gym.Env
     rng: np.random.Generator
     buffer: ReplayBuffer
     stats_log: TrainStats
+    evaluations: Evaluations
     obs: np.ndarray | None
     episode_return: float = 0.0
 
@@ -237,8 +237,9 @@ def train_seeds(
         env.action_space.seed(c.seed)
         rng = np.random.default_rng(c.seed)
         stats_log = TrainStats(run, "TD3 update")
-        eval_env = task.make_env()
-        seeds.append(Seed(c, reward, run, env, eval_env, rng, buffer, stats_log, None))
+        # the loop writes the progress line, once for all seeds
+        evaluations = Evaluations(c, task, run, progress=None, scorer=scorer_on(reward, device))
+        seeds.append(Seed(c, reward, run, env, rng, buffer, stats_log, evaluations, None))
     max_action = float(seeds[0].env.action_space.high[0])
 
     def policy(k: int) -> Callable[[np.ndarray], np.ndarray]:
@@ -250,28 +251,18 @@ def train_seeds(
     policies = [policy(k) for k in range(len(seeds))]
 
     def evaluation(k: int, step: int) -> dict[str, float]:
-        seed = seeds[k]
-        stats = evaluate(
-            policies[k],
-            seed.eval_env,
-            task,
-            seed.config.eval_episodes,
-            seed=seed.config.seed + 100,
-            scorer=lambda o, n: seed.reward.evaluation_stats(o.to(device), n.to(device)),
-        )
-        check_finite(stats, step, "evaluation")
-        seed.run.log_eval({"step": step, **stats})
+        stats = seeds[k].evaluations(step, policies[k])
         if on_evaluation is not None:
             on_evaluation(k, step, stats)
         return stats
 
     resuming = [seed.run.begin(resumable=checkpoints is not None) for seed in seeds]
     if checkpoints is not None and resuming[0]:
-        done, stats = resume_seed(seeds[0], checkpoints)
-        last = [stats]
+        done = resume_seed(seeds[0], checkpoints)
     else:
-        done, last = 0, [evaluation(k, 0) for k in range(len(seeds))]
-        for seed in seeds:
+        done = 0
+        for k, seed in enumerate(seeds):
+            evaluation(k, 0)
             seed.obs, _ = seed.env.reset(seed=seed.config.seed)
     label = f"s{config.seed}" if len(seeds) == 1 else f"seeds {configs[0].seed}-{configs[-1].seed}"
     bar = Progress(config.total_steps, f"{task.name} {label}", progress, done=done)
@@ -294,20 +285,21 @@ def train_seeds(
             seed.stats_log.step(step)
 
         if step % config.eval_every == 0 or step == config.total_steps:
-            last = [evaluation(k, step) for k in range(len(seeds))]
+            stats = [evaluation(k, step) for k in range(len(seeds))]
             if checkpoints is not None:
-                save_seed(seeds[0], checkpoints, step, last[0])
-            bar.evaluated(step, mean_stats(last))
+                save_seed(seeds[0], checkpoints, step, stats[0])
+            bar.evaluated(step, mean_stats(stats))
         elif step % 100 == 0:
             bar.advance_to(step)
     bar.close()
-    for seed, stats in zip(seeds, last, strict=True):
+    for seed in seeds:
         seed.reward.save(seed.run.out)
-        seed.run.finish(
-            final_return=stats["return"],
-            final_normalized_score=stats["normalized_score"],
-            steps=config.total_steps,
-        )
+        seed.evaluations.finish()
+
+
+def scorer_on(reward: RewardSource, device: torch.device) -> PairScorer:
+    """The reward's evaluation stats of the (host) evaluation pairs, computed on `device`."""
+    return lambda obs, next_obs: reward.evaluation_stats(obs.to(device), next_obs.to(device))
 
 
 def save_seed(seed: Seed, agent: TD3, step: int, stats: dict[str, float]) -> None:
@@ -328,16 +320,16 @@ def save_seed(seed: Seed, agent: TD3, step: int, stats: dict[str, float]) -> Non
     )
 
 
-def resume_seed(seed: Seed, agent: TD3) -> tuple[int, dict[str, float]]:
-    """Restore a plain run from its folder's checkpoint: the step it was taken at, and that
-    step's evaluation stats."""
+def resume_seed(seed: Seed, agent: TD3) -> int:
+    """Restore a plain run from its folder's checkpoint; the step it was taken at."""
     state = load_checkpoint(seed.run, seed.stats_log)
     agent.load_state_dict(state["agent"])
     seed.buffer.load_state_dict(state["buffer"])
     seed.reward.restore(state["reward"], seed.buffer)
     seed.rng.bit_generator.state = state["rng"]
     seed.obs, seed.episode_return = restore_env(seed.env, state["env"], seed.config.seed)
-    return state["step"], state["evaluation"]
+    seed.evaluations.last = (state["step"], state["evaluation"])
+    return state["step"]
 
 
 def choose_actions(

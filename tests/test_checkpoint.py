@@ -31,7 +31,7 @@ from baselines.common import make_venv
 from baselines.wdail import CriticOnRollout, state_features
 from lwail.buffer import ReplayBuffer
 from lwail.checkpoint import env_state, restore_env
-from lwail.config import OffPolicyConfig, scaled
+from lwail.config import OffPolicyConfig, has_field, scaled
 from lwail.data.demos import expert_demonstrations
 from lwail.errors import RunFailed, UserError
 from lwail.lock import FolderLock
@@ -93,7 +93,10 @@ def test_an_interrupted_run_resumes_to_an_uninterrupted_runs_files(
     tmp_path, monkeypatch, hopper_expert, name, module
 ):
     method = get_method(name)
-    config = method.config("smoke", task="hopper", seed=0, **SMALL)
+    base = method.config("smoke", task="hopper", seed=0)
+    config = method.config(
+        "smoke", task="hopper", seed=0, **{k: v for k, v in SMALL.items() if has_field(base, k)}
+    )
     whole = run_method(method, config, tmp_path / "whole", progress=False)
     assert not (whole / CHECKPOINT).exists()  # a complete run keeps none
 
