@@ -355,6 +355,9 @@ def test_only_td3_based_methods_batch_seeds(capsys):
 
     code, _, err = run_cli(capsys, "train", "bc", "--scale", "smoke", "--seeds", "0-1")
     assert code == 2 and "bc cannot train several seeds in one process" in err
-    assert "lwail" in err and "td3" in err
+    assert "`lwail methods` marks them '--seeds'" in err
+    code, out, _ = run_cli(capsys, "methods")
+    marked = {line.split()[0] for line in out.splitlines() if "[--seeds: in one process]" in line}
+    assert {"lwail", "lwail-noemb", "td3", "td3-sigmoid"} <= marked and "bc" not in marked
     code, _, err = run_cli(capsys, "train", "td3", "--seed", "3", "--seeds", "0-1")
     assert code == 2 and "not both" in err
