@@ -26,6 +26,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from torch import Tensor, nn
 
 from lwail.buffer import ReplayBuffer
+from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.errors import UserError
 from lwail.evaluation import Evaluations
 from lwail.runs import Run, check_finite
@@ -282,6 +283,25 @@ def pending_logs(learner: PPO) -> dict[str, float]:
 def restore_pending_logs(learner: PPO, logs: dict[str, float]) -> None:
     for key, value in logs.items():
         learner.logger.record(key, value)
+
+
+def resume_ppo_run(run: Run, learner: PPO) -> dict[str, Any] | None:
+    """Begin `run`; where its folder holds a checkpoint (`save_ppo_checkpoint`'s), put the
+    learner and its unlogged losses back as they were and return the checkpoint, whose
+    method-specific parts the caller restores; else None."""
+    if not run.begin(resumable=True):
+        return None
+    state = load_checkpoint(run, None)
+    restore_ppo(learner, state["ppo"])
+    restore_pending_logs(learner, state["pending_logs"])
+    return state
+
+
+def save_ppo_checkpoint(run: Run, step: int, learner: PPO, **parts: Any) -> None:
+    """The checkpoint after the evaluation at `step`: the learner, its losses SB3 has not
+    logged yet, and the method's own `parts`."""
+    state = {"ppo": ppo_state(learner), "pending_logs": pending_logs(learner), **parts}
+    save_checkpoint(run, step, None, state)
 
 
 def learn_rollouts(

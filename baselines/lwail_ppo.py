@@ -49,14 +49,11 @@ from baselines.common import (
     learn_rollouts,
     make_ppo,
     make_venv,
-    pending_logs,
-    ppo_state,
-    restore_pending_logs,
-    restore_ppo,
+    resume_ppo_run,
+    save_ppo_checkpoint,
 )
 from lwail.algorithm import wasserstein_reward
 from lwail.buffer import ReplayBuffer
-from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import CriticConfig, EncoderConfig, RunConfig
 from lwail.errors import UserError
 from lwail.evaluation import Evaluations
@@ -65,6 +62,7 @@ from lwail.progress import Progress
 from lwail.rewards import WassersteinReward
 from lwail.runs import Run, check_finite
 from lwail.tasks import get_task
+from lwail.trainer import scorer_on
 
 
 @dataclass(frozen=True)
@@ -146,13 +144,9 @@ def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> 
     learner.set_logger(
         sb3_logger.Logger(None, [TrainLog(run, lambda: learner.num_timesteps, "PPO")])
     )
-    evaluated = None
-    if run.begin(resumable=True):  # the folder's checkpoint
-        state = load_checkpoint(run, None)
-        restore_ppo(learner, state["ppo"])
-        restore_pending_logs(learner, state["pending_logs"])
+    state = resume_ppo_run(run, learner)
+    if state is not None:
         venv.load_state_dict(state["pseudo_reward"])
-        evaluated = state["step"]
     bar = Progress(
         config.total_steps, f"{task.name} s{config.seed}", progress, done=learner.num_timesteps
     )
@@ -161,22 +155,22 @@ def train_lwail_ppo(config: LWAILPPOConfig, run: Run, progress: bool = True) -> 
         task,
         run,
         bar,
-        scorer=lambda o, n: reward.evaluation_stats(o.to(config.device), n.to(config.device)),
+        scorer=scorer_on(reward, torch.device(config.device)),
     )
 
     def checkpoint(step: int) -> None:
-        parts = {
-            "ppo": ppo_state(learner),
-            "pending_logs": pending_logs(learner),
-            "pseudo_reward": venv.state_dict(),
-        }
-        save_checkpoint(run, step, None, parts)
+        save_ppo_checkpoint(run, step, learner, pseudo_reward=venv.state_dict())
 
     learn_rollouts(
         learner,
         config.total_steps,
         config.ppo.rollout_steps,
-        EvaluateOnRollouts(evaluations, config.eval_every, checkpoint, evaluated),
+        EvaluateOnRollouts(
+            evaluations,
+            config.eval_every,
+            checkpoint,
+            evaluated=None if state is None else state["step"],
+        ),
     )
     evaluations.sb3(learner.num_timesteps, learner.policy)
     evaluations.finish()

@@ -72,13 +72,10 @@ from baselines.common import (
     learn_rollouts,
     make_ppo,
     make_venv,
-    pending_logs,
-    ppo_state,
-    restore_pending_logs,
-    restore_ppo,
+    resume_ppo_run,
+    save_ppo_checkpoint,
 )
 from lwail.buffer import ReplayBuffer
-from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig
 from lwail.critic import gradient_penalty
 from lwail.data.demos import Demonstrations, demonstrations_for
@@ -360,13 +357,9 @@ def run_wdail(config: WDAILConfig, run: Run, progress: bool, encoder: nn.Module 
     learner.set_logger(
         sb3_logger.Logger(None, [TrainLog(run, lambda: learner.num_timesteps, "PPO")])
     )
-    evaluated = None
-    if run.begin(resumable=True):  # the folder's checkpoint
-        state = load_checkpoint(run, None)
-        restore_ppo(learner, state["ppo"])
-        restore_pending_logs(learner, state["pending_logs"])
+    state = resume_ppo_run(run, learner)
+    if state is not None:
         critic.load_state_dict(state["critic"])
-        evaluated = state["step"]
     bar = Progress(
         config.total_steps, f"{task.name} s{config.seed}", progress, done=learner.num_timesteps
     )
@@ -375,19 +368,22 @@ def run_wdail(config: WDAILConfig, run: Run, progress: bool, encoder: nn.Module 
     )
 
     def checkpoint(step: int) -> None:
-        parts = {
-            "ppo": ppo_state(learner),
-            "pending_logs": pending_logs(learner),
-            "critic": critic.state_dict(),
-        }
-        save_checkpoint(run, step, None, parts)
+        save_ppo_checkpoint(run, step, learner, critic=critic.state_dict())
 
     learn_rollouts(
         learner,
         config.total_steps,
         config.ppo.rollout_steps,
         CallbackList(
-            [critic, EvaluateOnRollouts(evaluations, config.eval_every, checkpoint, evaluated)]
+            [
+                critic,
+                EvaluateOnRollouts(
+                    evaluations,
+                    config.eval_every,
+                    checkpoint,
+                    evaluated=None if state is None else state["step"],
+                ),
+            ]
         ),
     )
     evaluations.sb3(learner.num_timesteps, learner.policy)

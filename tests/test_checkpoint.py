@@ -21,6 +21,7 @@ import torch
 from helpers import run_cli
 from stable_baselines3.common.vec_env import VecNormalize
 
+import baselines.common
 import baselines.imitation_methods
 import baselines.iqlearn
 import baselines.lwail_ppo
@@ -328,9 +329,9 @@ def logged(path: Path) -> list[tuple[str, list[str]]]:
         ("gail", baselines.imitation_methods),
         ("airl", baselines.imitation_methods),
         ("gail-icvf", baselines.imitation_methods),
-        ("wdail", baselines.wdail),  # one `learn`, the critic and VecNormalize's statistics
-        ("wdail-icvf", baselines.wdail),
-        ("lwail-ppo", baselines.lwail_ppo),  # LWAIL's critic schedule inside a VecEnv
+        ("wdail", baselines.common),  # one `learn`, the critic and VecNormalize's statistics
+        ("wdail-icvf", baselines.common),
+        ("lwail-ppo", baselines.common),  # LWAIL's critic schedule inside a VecEnv
     ],
 )
 def test_an_interrupted_ppo_run_resumes_from_its_last_evaluation(
