@@ -376,9 +376,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        # the parser lists the methods and tasks, a plugin's among them
+        args = build_parser().parse_args(argv)
         return int(args.func(args))
     except UserError as exc:
         # one line even where a library's message inside it has several

@@ -15,11 +15,10 @@ the installed packages' metadata in every process that looks a method up, so the
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable
-from importlib.metadata import entry_points
 
 from lwail.errors import UserError, choose
 from lwail.methods import Method
+from lwail.plugins import entry_point_objects
 
 ENTRY_POINT_GROUP = "lwail.methods"
 
@@ -42,17 +41,7 @@ def builtin_methods() -> tuple[Method, ...]:
 
 def plugin_methods() -> list[Method]:
     """The methods the installed packages declare in the `lwail.methods` entry-point group."""
-    found: list[Method] = []
-    for entry in entry_points(group=ENTRY_POINT_GROUP):
-        loaded = entry.load()
-        methods = [loaded] if isinstance(loaded, Method) else loaded
-        if not isinstance(methods, Iterable) or not all(isinstance(m, Method) for m in methods):
-            raise UserError(
-                f"entry point {entry.name} = {entry.value} ({ENTRY_POINT_GROUP}) is not a "
-                "lwail.methods.Method nor a sequence of them"
-            )
-        found.extend(methods)
-    return found
+    return entry_point_objects(ENTRY_POINT_GROUP, Method)
 
 
 @functools.cache

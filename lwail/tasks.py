@@ -11,7 +11,6 @@ import functools
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
 from typing import Any
 
 import gymnasium as gym
@@ -19,6 +18,7 @@ import mujoco
 import numpy as np
 
 from lwail.errors import UserError, choose
+from lwail.plugins import entry_point_objects
 
 SETTOTALMASS = "compiler attribute 'settotalmass' is deprecated"
 
@@ -188,14 +188,10 @@ def all_tasks() -> dict[str, Task]:
     `lwail.tasks` entry-point group (a Task or a sequence of them, as for methods:
     `lwail.registry`). A plugin may not reuse a name."""
     tasks = dict(TASKS)
-    for entry in entry_points(group=ENTRY_POINT_GROUP):
-        loaded = entry.load()
-        for task in [loaded] if isinstance(loaded, Task) else loaded:
-            if not isinstance(task, Task):
-                raise UserError(f"entry point {entry.name} = {entry.value} is not a lwail Task")
-            if task.name in tasks:
-                raise UserError(f"two tasks are named {task.name!r}; rename the plugin's")
-            tasks[task.name] = task
+    for task in entry_point_objects(ENTRY_POINT_GROUP, Task):
+        if task.name in tasks:
+            raise UserError(f"two tasks are named {task.name!r}; rename the plugin's")
+        tasks[task.name] = task
     return tasks
 
 

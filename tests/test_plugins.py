@@ -87,3 +87,14 @@ def test_a_plugins_method_runs_on_its_task_through_the_ray_runner(plugin_path, t
     assert status["status"] == "complete" and status["final_normalized_score"] == 43.0
     # the run was a Ray trial: a worker process, which found the method by its entry point
     assert json.loads((run / "config.json").read_text())["method"] == "plugin-method"
+
+
+def test_an_entry_point_that_is_no_method_is_refused_in_one_line(plugin_path):
+    entry_points = plugin_path / "lwail_plugin-0.1.dist-info" / "entry_points.txt"
+    entry_points.write_text("[lwail.methods]\nbroken = lwail_plugin:train\n")
+    listed = lwail(plugin_path, "methods")
+    assert listed.returncode == 2 and listed.stdout == ""
+    assert listed.stderr.splitlines() == [
+        "lwail: error: entry point broken = lwail_plugin:train (lwail.methods) is not a "
+        "lwail.methods.Method nor a sequence of them"
+    ]
