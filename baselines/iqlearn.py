@@ -24,7 +24,8 @@ expectations); expert transitions carry done = 0 (the demonstrations keep no ter
 expert batches are drawn without replacement, tiled when the expert set is smaller than a batch
 (subsampled demonstrations, Table 6).
 Own loop rather than `train_off_policy`, whose learner is TD3 with TD3's exploration; the
-buffer, evaluation, run logging, progress line, NaN checks and checkpoints (`lwail.checkpoint`:
+buffer, evaluation, run logging, progress line, NaN checks and checkpoints
+(`lwail.experiments.checkpoint`:
 a rerun of an interrupted run resumes from its last evaluation) are the shared ones.
 """
 
@@ -41,19 +42,19 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from baselines.common import draw_indices
-from lwail.buffer import ReplayBuffer
-from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demos import demonstrations_for
-from lwail.encoders import Identity, embed, encoder_for
 from lwail.errors import UserError
-from lwail.evaluation import Evaluations
+from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.methods import Method
-from lwail.nets import mlp
 from lwail.progress import Progress
+from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.encoders import Identity, embed, encoder_for
+from lwail.rl.evaluation import Evaluations
+from lwail.rl.nets import mlp
+from lwail.rl.td3 import Batch
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
 from lwail.tasks import Task, get_task
-from lwail.td3 import Batch
 
 ValueLoss = Literal["v0", "value"]
 RELEASE_VALUES: dict[str, dict[str, object]] = {
@@ -352,7 +353,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
     evaluations = Evaluations(config, task, run, progress=None)
 
     stats_log = TrainStats(run, "IQ-Learn update")
-    if run.begin(resumable=True):  # the folder's checkpoint (`lwail.checkpoint`)
+    if run.begin(resumable=True):  # the folder's checkpoint (`lwail.experiments.checkpoint`)
         state = load_checkpoint(run, stats_log)
         agent.load_state_dict(state["agent"])
         buffer.load_state_dict(state["buffer"])

@@ -23,7 +23,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from baselines.iqlearn import QNetwork, SquashedGaussianActor
-from lwail.td3 import Batch
+from lwail.rl.td3 import Batch
 
 STATE_PARTS = ("actor", "q", "q_target", "actor_optimizer", "q_optimizer", "temperature_optimizer")
 """What SAC's `state_dict` holds besides its log temperature and generator."""

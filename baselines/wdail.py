@@ -4,7 +4,7 @@ WDAIL on frozen ICVF embeddings (Table 8), with SB3's PPO as the generator.
 As the release (mingzhangPHD/Adversarial-Imitation-Learning, `WDAIL/ppo_wdail_BL`) runs it:
 - critic D: MLP 100-100 tanh, scalar out, Adam lr 1e-3, on (s, a) with s normalized by the
   generator's running observation statistics (expert states by the same statistics);
-- loss -(E_E[tanh D] - E_pi[tanh D]) + 10 * GP (`lwail.critic.gradient_penalty`); D is pushed
+- loss -(E_E[tanh D] - E_pi[tanh D]) + 10 * GP (`lwail.rl.critic.gradient_penalty`); D is pushed
   up on the expert;
 - after each PPO rollout, `critic.warmup_steps` (100) minibatch steps for the first
   `critic.warmup_rollouts` (9) rollouts, then `critic.steps` (5), each on 128 of the rollout's
@@ -24,7 +24,7 @@ step with the critic as it was before the update, WDAIL with the critic updated 
 rollout.
 
 Checkpoints (WDAIL, WDAIL on ICVF): every evaluation at a rollout start, where every rollout
-before it has been learned from, rewrites `<out>/checkpoint.pt` (`lwail.checkpoint`,
+before it has been learned from, rewrites `<out>/checkpoint.pt` (`lwail.experiments.checkpoint`,
 weights-only; not SB3's `save` zip or VecNormalize's pickle, which only unpickling reads): the
 PPO policy and optimizer, its counters and recent episodes (`ppo_state`), and the last update's
 losses, not yet dumped (`pending_logs`); the critic, its Adam and generator, the rollout count
@@ -75,16 +75,16 @@ from baselines.common import (
     resume_ppo_run,
     save_ppo_checkpoint,
 )
-from lwail.buffer import ReplayBuffer
 from lwail.config import EncoderConfig, RunConfig
-from lwail.critic import gradient_penalty
 from lwail.data.demos import Demonstrations, demonstrations_for
-from lwail.encoders import embed, encoder_for
 from lwail.errors import UserError
-from lwail.evaluation import Evaluations
 from lwail.methods import Method
-from lwail.nets import mlp
 from lwail.progress import Progress
+from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.critic import gradient_penalty
+from lwail.rl.encoders import embed, encoder_for
+from lwail.rl.evaluation import Evaluations
+from lwail.rl.nets import mlp
 from lwail.runs import Run, check_finite
 from lwail.tasks import get_task
 

@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from lwail.config import SCALES, LWAILConfig  # noqa: E402
-from lwail.suites import load_suite, suite_names  # noqa: E402
+from lwail.experiments.suites import load_suite, suite_names  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
 
 QUICK = ROOT / "results" / "quick"

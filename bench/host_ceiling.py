@@ -7,7 +7,7 @@ launches and Python. On a GPU the update is one CUDA-graph replay and every othe
 handful of small kernels, each costing the host more than the same op on CPU, so the rates
 measured here bound what the GPU path can reach with a host as fast as this one, whatever the
 GPU: one run, and `--seeds` seeds in one process (whose envs step one after another). The
-critic scores whole batches, as on a GPU (`lwail.rewards.WassersteinReward`), not only the
+critic scores whole batches, as on a GPU (`lwail.rl.rewards.WassersteinReward`), not only the
 pairs it has not scored, as on CPU.
 
 Rounds alternate the two loops; the medians are reported.

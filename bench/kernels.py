@@ -1,17 +1,18 @@
-"""Three pieces behind the loop's numbers, each beside its plain version in one run.
+"""The pieces behind the loop's numbers, each beside its plain version in one run.
 
 - `critic step`: one full-batch step of LWAIL's critic (ICVF phi's 256-wide embeddings, 4000
   expert and 4000 agent pairs, the paper's [64, 64] critic) with the gradient penalty taken
-  after the first layer (`lwail.critic.critic_loss`) beside the plain penalty on the inputs
-  (`lwail.critic.gradient_penalty`).
+  after the first layer (`lwail.rl.critic.critic_loss`) beside the plain penalty on the inputs
+  (`lwail.rl.critic.gradient_penalty`).
 - `matmul`: a (256, 256) x (256, 256) float32 matmul with bias, as TD3's hidden layer on a
   batch, at `matmul_precision` 'highest' and 'medium'.
 - `td3 update`: TD3's update on Hopper-sized random batches with the hand-written gradients of
-  `lwail.backprop` (the default) beside autograd's; compiled beside eager; and the update of 5
-  seeds stacked (`lwail.stacked`), compiled beside eager.
+  `lwail.fast.backprop` (the fast loop's) beside autograd's (TD3's definition), eager and both
+  compiled; compiled beside eager; and the update of 5 seeds stacked (`lwail.fast.stacked`),
+  compiled beside eager.
 - `scoring`: 5 seeds' replay batches scored whole from their cached embeddings, as on a GPU:
   each seed's source on its own batch, beside the 5 in one pass through the stacked critics
-  (`lwail.rewards.SeedRewards`); with the paper's critic and phi, and with both 16 units wide,
+  (`lwail.fast.scoring.SeedRewards`); with the paper's critic and phi, and with both 16 units wide,
   which leaves what the ops cost the host.
 
 The two sides alternate in blocks and the medians of the per-block ratios are reported, so that
@@ -35,16 +36,17 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from lwail.buffer import SeedBuffers  # noqa: E402
 from lwail.config import CriticConfig  # noqa: E402
-from lwail.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
-from lwail.icvf import Phi  # noqa: E402
+from lwail.fast.buffers import SeedBuffers  # noqa: E402
+from lwail.fast.scoring import CachedRewards, SeedRewards  # noqa: E402
+from lwail.fast.stacked import StackedTD3  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
-from lwail.rewards import SeedRewards, WassersteinReward  # noqa: E402
+from lwail.rl.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
+from lwail.rl.icvf import Phi  # noqa: E402
+from lwail.rl.learner import matmul_precision  # noqa: E402
+from lwail.rl.rewards import WassersteinReward  # noqa: E402
+from lwail.rl.td3 import TD3, Batch, CompileMode, TD3Config  # noqa: E402
 from lwail.runs import git_commit  # noqa: E402
-from lwail.stacked import StackedTD3  # noqa: E402
-from lwail.td3 import TD3, Batch, CompileMode, TD3Config  # noqa: E402
-from lwail.trainer import matmul_precision  # noqa: E402
 
 
 def alternate(
@@ -162,6 +164,14 @@ def hand_gradients(rounds: int) -> dict[str, float]:
     return td3_updates(plain.update, fast.update, rounds)
 
 
+def compiled_hand_gradients(rounds: int) -> dict[str, float]:
+    """Both compiled, as `compile=auto` runs them: autograd's update (TD3's definition) beside
+    the hand-written gradients (the fast loop's)."""
+    plain = td3_agent(hand_gradients=False, compile_mode="default")
+    fast = td3_agent(compile_mode="default")
+    return td3_updates(plain.update, fast.update, max(rounds // 2, 3))
+
+
 def compiled_update(rounds: int) -> dict[str, float]:
     plain, fast = td3_agent(), td3_agent(compile_mode="default")
     return td3_updates(plain.update, fast.update, max(rounds // 2, 3))
@@ -188,15 +198,17 @@ def seed_scoring(
     capacity, phi = 10_000, Phi(11, phi_hidden).requires_grad_(False)
     expert = rng.normal(size=(1000, 11)).astype(np.float32)
     sources = [
-        WassersteinReward(
-            encoder=phi,
-            config=CriticConfig(hidden=hidden),
-            expert_obs=expert,
-            expert_next_obs=expert,
-            learning_starts=1,
-            device="cpu",
-            generator=torch.Generator().manual_seed(k),
-            cache_capacity=capacity,
+        CachedRewards(
+            WassersteinReward(
+                encoder=phi,
+                config=CriticConfig(hidden=hidden),
+                expert_obs=expert,
+                expert_next_obs=expert,
+                learning_starts=1,
+                device="cpu",
+                generator=torch.Generator().manual_seed(k),
+            ),
+            capacity,
             score_whole_batch=True,
         )
         for k in range(seeds)
@@ -234,6 +246,7 @@ def main() -> int:
     critic = critic_steps(args.rounds)
     matmul = matmuls(args.rounds)
     gradients = hand_gradients(args.rounds)
+    compiled_gradients = compiled_hand_gradients(args.rounds)
     compiled = compiled_update(args.rounds)
     compiled_stacked = compiled_stacked_update(args.rounds)
     scoring = {
@@ -247,6 +260,8 @@ def main() -> int:
         f"{matmul['fast_ms'] * 1e3:.0f} us: {matmul['speedup']:.2f}x",
         f"TD3 update: autograd {gradients['plain_ms']:.2f} ms, hand-written gradients "
         f"{gradients['fast_ms']:.2f} ms: {gradients['speedup']:.2f}x",
+        f"TD3 update, compiled: autograd {compiled_gradients['plain_ms']:.2f} ms, hand-written "
+        f"gradients {compiled_gradients['fast_ms']:.2f} ms: {compiled_gradients['speedup']:.2f}x",
         f"TD3 update, hand-written gradients: eager {compiled['plain_ms']:.2f} ms, compiled "
         f"{compiled['fast_ms']:.2f} ms: {compiled['speedup']:.2f}x",
         f"5 seeds stacked, one update: eager {compiled_stacked['plain_ms']:.2f} ms, compiled "
@@ -264,6 +279,7 @@ def main() -> int:
         "critic_step": critic,
         "matmul_256": matmul,
         "td3_update_hand_gradients": gradients,
+        "td3_update_compiled_hand_gradients": compiled_gradients,
         "td3_update_compiled": compiled,
         "stacked_update_compiled": compiled_stacked,
         "seed_scoring_whole_batches": scoring,

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from lwail.data.random import collect_random  # noqa: E402
-from lwail.maze2d import free_cells, layout  # noqa: E402
+from lwail.envs.maze2d import free_cells, layout  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
 
 MAZES = {"maze2d-medium": "Medium", "maze2d-large": "Large"}

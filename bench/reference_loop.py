@@ -1,5 +1,5 @@
 """Which loop a plain LWAIL run should use: the reference loop (`lwail.algorithm.
-train_reference`, which re-encodes every replay batch) or the fast one (`lwail.trainer`, with
+train_reference`, which re-encodes every replay batch) or the fast one (`lwail.fast.loop`, with
 cached embeddings), on Hopper with the paper's hyperparameters, measured in one process.
 
 Each loop trains from step 0 to WARMUP + `--steps`; its rate is env steps per second between
@@ -29,10 +29,10 @@ sys.path.insert(0, str(ROOT))
 
 from lwail.algorithm import train_reference  # noqa: E402
 from lwail.data.random import random_dataset  # noqa: E402
-from lwail.icvf import Phi, save_encoder  # noqa: E402
+from lwail.experiments.registry import get_method  # noqa: E402
 from lwail.io import write_json  # noqa: E402
 from lwail.methods import Method, run_method  # noqa: E402
-from lwail.registry import get_method  # noqa: E402
+from lwail.rl.icvf import Phi, save_encoder  # noqa: E402
 from lwail.runs import git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
 

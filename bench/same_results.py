@@ -36,7 +36,7 @@ assert Path(lwail.__file__).resolve().is_relative_to(root), lwail.__file__
 from lwail.data.random import random_dataset
 from lwail.methods import run_method, run_method_seeds
 try:
-    from lwail.registry import get_method
+    from lwail.experiments.registry import get_method
 except ModuleNotFoundError:  # a commit from before the registry had its own module
     from lwail.methods import get_method
 from lwail.paths import data_home

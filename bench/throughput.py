@@ -44,15 +44,16 @@ import torch.nn.functional as F
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from lwail.icvf import Phi, save_encoder  # noqa: E402
+from lwail.experiments.registry import get_method  # noqa: E402
+from lwail.fast.loop import train_off_policy, train_off_policy_seeds  # noqa: E402
+from lwail.fast.profiling import Stopwatch  # noqa: E402
+from lwail.fast.scoring import CachedRewards  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
-from lwail.nets import mlp  # noqa: E402
-from lwail.profiling import Stopwatch  # noqa: E402
-from lwail.registry import get_method  # noqa: E402
-from lwail.rewards import WassersteinReward  # noqa: E402
+from lwail.rl.icvf import Phi, save_encoder  # noqa: E402
+from lwail.rl.learner import matmul_precision  # noqa: E402
+from lwail.rl.nets import mlp  # noqa: E402
 from lwail.runs import Run, git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
-from lwail.trainer import matmul_precision, train_off_policy, train_off_policy_seeds  # noqa: E402
 
 WARMUP = 10_000
 """The paper's uniform-random phase; the critic has pretrained (step 4000) before it ends."""
@@ -75,7 +76,7 @@ def lwail_loop(
     paper run on CPU does, 'on' what one on a GPU does). On a GPU the section times are those
     of the launches, not of the kernels. `overrides`: more config fields (dotted names).
     `score_whole_batch`: how the critic scores replay batches (default: as on `device`; True:
-    as on a GPU, `lwail.rewards.WassersteinReward`). `phi_hidden`: the encoder's layers (the
+    as on a GPU, `lwail.rl.rewards.WassersteinReward`). `phi_hidden`: the encoder's layers (the
     paper's ICVF phi by default)."""
     from lwail.data.random import random_dataset
 
@@ -111,7 +112,7 @@ def lwail_loop(
     rewards = [method.reward(config, run) for config, run in zip(configs, runs, strict=True)]
     if score_whole_batch is not None:
         for reward in rewards:
-            assert isinstance(reward, WassersteinReward)
+            assert isinstance(reward, CachedRewards)
             reward.score_whole_batch = score_whole_batch
     watch = Stopwatch(enabled=True, start_at=WARMUP + 1)
     if seeds == 1:
@@ -242,7 +243,7 @@ def icvf_rates(steps: int, device: str = "cpu") -> dict[str, float]:
     update on one fixed batch (no sampling), each after 20 warm-up steps."""
     from lwail.data.demos import transitions
     from lwail.data.random import collect_random
-    from lwail.icvf import ICVF, GoalSampler, ICVFConfig, train_icvf
+    from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig, train_icvf
 
     data = transitions(collect_random(get_task("hopper"), 20_000, seed=0))
     arrays = (data.observations, data.next_observations, data.trajectory_ends)

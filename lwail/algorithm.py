@@ -2,16 +2,17 @@
 hyperparameter comes from).
 
     1. expert pairs (s, s') from one demonstration      `lwail.data.demos`
-    2. a frozen phi: ICVF, pretrained on random data     `lwail.icvf`, `lwail.encoders`
-    3. a critic f on (phi(s), phi(s')), its loss and GP  `lwail.critic`
-    4. f's schedule and the pseudo-reward                `WassersteinReward` (`lwail.rewards`)
+    2. a frozen phi: ICVF, pretrained on random data     `lwail.rl.icvf`, `lwail.rl.encoders`
+    3. a critic f on (phi(s), phi(s')), its loss and GP  `lwail.rl.critic`
+    4. f's schedule and the pseudo-reward                `WassersteinReward` (`lwail.rl.rewards`)
        r(s, s') = sigmoid(-f(phi(s), phi(s')))
-    5. TD3 on r, one update per env step                 `lwail.td3`
+    5. TD3 on r, one update per env step                 `lwail.rl.td3`
 
-`train_reference` below is the whole loop in one function, on a plain replay buffer, for
-reading: it is the definition. `lwail train lwail` runs the fast loop (`lwail.trainer`:
-cached embeddings, K seeds in lockstep, checkpoints), which a test holds to the same curve
-(tests/test_lwail.py) and which is faster (bench/throughput.py).
+`train_reference` below is the whole loop in one function, on a plain replay buffer and
+autograd's TD3, for reading: it is the definition. `lwail train lwail` runs the fast path
+(`lwail.fast`: rewards cached by buffer position, TD3's gradients written out, K seeds in
+lockstep, checkpoints), which a test holds to the same curve (tests/test_lwail.py) and which is
+faster (bench/reference_loop.py).
 """
 
 from __future__ import annotations
@@ -22,23 +23,23 @@ from typing import Any
 import numpy as np
 import torch
 
-from lwail.buffer import ReplayBuffer, to_device
 from lwail.config import LWAILConfig
 from lwail.data.demos import demonstrations_for
-from lwail.encoders import encoder_for
-from lwail.evaluation import Evaluations
+from lwail.fast.loop import train_off_policy
+from lwail.fast.scoring import CachedRewards
 from lwail.methods import Method
 from lwail.progress import Progress
-from lwail.rewards import WassersteinReward
+from lwail.rl.buffer import ReplayBuffer, to_device
+from lwail.rl.encoders import encoder_for
+from lwail.rl.evaluation import Evaluations, scorer_on
+from lwail.rl.learner import make_agent
+from lwail.rl.rewards import RewardSource, WassersteinReward
+from lwail.rl.td3 import TD3
 from lwail.runs import Run, TrainStats
 from lwail.tasks import Task, get_task
-from lwail.td3 import TD3
-from lwail.trainer import make_agent, scorer_on, train_off_policy
 
 
-def wasserstein_reward(
-    config: Any, task: Task, learning_starts: int, cache_capacity: int | None = None
-) -> WassersteinReward:
+def wasserstein_reward(config: Any, task: Task, learning_starts: int) -> WassersteinReward:
     """Lines 1-4 from a config with RunConfig's and EncoderConfig's fields and `critic`: the
     expert pairs, the frozen encoder, a fresh critic. Shared by LWAIL and LWAIL+PPO (Table 7),
     so the two differ only in the learner."""
@@ -51,7 +52,6 @@ def wasserstein_reward(
         learning_starts=learning_starts,
         device=config.device,
         generator=torch.Generator(device=config.device).manual_seed(config.seed + 1),
-        cache_capacity=cache_capacity,
     )
 
 
@@ -61,7 +61,7 @@ def train_reference(config: LWAILConfig, run: Run, progress: bool = True) -> TD3
     task = get_task(config.task)
     device = torch.device(config.device)
     reward = wasserstein_reward(config, task, config.learning_starts)  # lines 1-4
-    agent = make_agent(config)  # line 5's TD3: actor, twin Q, their targets
+    agent = make_agent(config)  # line 5's TD3 (autograd): actor, twin Q, their targets
     env = task.make_env()
     env.action_space.seed(config.seed)
     rng = np.random.default_rng(config.seed)  # exploration: warm-up actions and noise
@@ -124,10 +124,13 @@ def train_reference(config: LWAILConfig, run: Run, progress: bool = True) -> TD3
     return agent
 
 
-def lwail_reward(config: LWAILConfig, run: Run) -> WassersteinReward:
-    """The fast loop's reward source for one run: with embeddings cached by buffer position."""
-    capacity = min(config.td3.buffer_size, config.total_steps) if config.cache_embeddings else None
-    return wasserstein_reward(config, get_task(config.task), config.learning_starts, capacity)
+def lwail_reward(config: LWAILConfig, run: Run) -> RewardSource:
+    """The fast loop's reward source for one run: with a frozen encoder, its embeddings and
+    rewards cached by buffer position (`lwail.fast.scoring`)."""
+    reward = wasserstein_reward(config, get_task(config.task), config.learning_starts)
+    if not config.cache_embeddings or reward.online_encoder is not None:
+        return reward
+    return CachedRewards(reward, capacity=min(config.td3.buffer_size, config.total_steps))
 
 
 def train_lwail(config: LWAILConfig, run: Run, progress: bool = True) -> None:
@@ -164,4 +167,4 @@ METHODS = (
         )
     ),
 )
-"""LWAIL and its Table 5 ablations, as `lwail.registry` lists them."""
+"""LWAIL and its Table 5 ablations, as `lwail.experiments.registry` lists them."""

@@ -61,14 +61,14 @@ def cmd_envs(args: argparse.Namespace) -> int:
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
-    from lwail.registry import all_methods, get_method
+    from lwail.experiments.registry import all_methods, get_method
 
     if args.show is None:
         for method in all_methods().values():
             batches = " [--seeds: in one process]" if method.reward is not None else ""
             print(f"{method.name:<16}{method.description}{batches}")
         return 0
-    from lwail.config_docs import describe
+    from lwail.experiments.config_docs import describe
 
     method = get_method(args.show)
     config = method.config("paper")
@@ -136,8 +136,8 @@ def train_fields(args: argparse.Namespace) -> dict[str, object]:
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
+    from lwail.experiments.registry import get_method
     from lwail.methods import run_method, run_method_seeds
-    from lwail.registry import get_method
     from lwail.tasks import get_task
 
     method = get_method(args.method)
@@ -169,9 +169,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_expert_train(args: argparse.Namespace) -> int:
-    from lwail.expert_training import train_expert
+    from lwail.data.expert_training import train_expert
+    from lwail.experiments.registry import get_method
     from lwail.paths import cache_dir
-    from lwail.registry import get_method
     from lwail.runs import default_run_dir
     from lwail.tasks import get_task
 
@@ -199,7 +199,7 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
 
 def cmd_icvf_train(args: argparse.Namespace) -> int:
     from lwail.config import SCALES, LWAILConfig, scaled
-    from lwail.encoders import icvf_cache_path, icvf_steps, train_task_encoder
+    from lwail.rl.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.tasks import get_task
 
     task = get_task(args.task)
@@ -218,7 +218,7 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from lwail.demo import DemoConfig, run_demo
+    from lwail.experiments.demo import DemoConfig, run_demo
 
     fields = {k: getattr(args, k) for k in ("scale", "seeds", "expert", "results", "home")}
     config = DemoConfig(
@@ -266,7 +266,7 @@ def apply_threads(args: argparse.Namespace) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from lwail.config import SCALES
-    from lwail.registry import all_methods
+    from lwail.experiments.registry import all_methods
     from lwail.tasks import all_tasks
 
     methods, tasks = ", ".join(all_methods()), ", ".join(all_tasks())
@@ -369,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     from lwail.report.cli import register as register_report
 
     register_report(commands)
-    from lwail.suite_cli import register as register_suite
+    from lwail.experiments.suite_cli import register as register_suite
 
     register_suite(commands)
     return parser

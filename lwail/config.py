@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from lwail.contrastive import CURLConfig, PWDICEConfig
-from lwail.critic import InputForm
 from lwail.errors import UserError, choose
-from lwail.icvf import ICVFConfig
 from lwail.parsing import DEVICE
-from lwail.td3 import TD3Config
+from lwail.rl.contrastive import CURLConfig, PWDICEConfig
+from lwail.rl.critic import InputForm
+from lwail.rl.icvf import ICVFConfig
+from lwail.rl.td3 import TD3Config
 
 Scale = Literal["paper", "quick", "demo", "smoke"]
 
@@ -83,7 +83,7 @@ class OffPolicyConfig(RunConfig):
     """TD3 updates (one per env step) begin once this many transitions are in; for LWAIL the
     critic pretrains on exactly these random-action transitions."""
     compile: Literal["auto", "on", "off"] = "auto"
-    """torch.compile of the TD3 update (`lwail.trainer.compile_mode`): 'auto' compiles runs of
+    """torch.compile of the TD3 update (`lwail.rl.learner.compile_mode`): 'auto' compiles runs of
     at least COMPILE_MIN_UPDATES updates, where its start-up is repaid."""
     matmul_precision: Literal["highest", "high", "medium"] = "highest"
     """float32 matmuls of the loop (torch.set_float32_matmul_precision): 'highest' is full
@@ -99,7 +99,7 @@ class EncoderConfig:
 
     encoder: str = "auto"
     """'auto': the task's ICVF phi at the run's ICVF budget, cached, bundled or (short budgets
-    only) trained now (`lwail.encoders`); 'none': raw states; 'pwdice', 'curl': Table 5's
+    only) trained now (`lwail.rl.encoders`); 'none': raw states; 'pwdice', 'curl': Table 5's
     contrastive embeddings; or a path to a saved phi (ours or the authors')."""
     icvf: ICVFConfig = field(default_factory=ICVFConfig)
     icvf_steps: int | None = None

@@ -2,7 +2,7 @@
 
 A method is a typed config class (the paper's defaults), per-method overrides of it, and a
 `train(config, run, progress)` function that fills a run folder (`lwail.runs.Run`). Each module
-that defines methods lists them in its `METHODS`; `lwail.registry` gathers them by name.
+that defines methods lists them in its `METHODS`; `lwail.experiments.registry` gathers them by name.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from lwail.runs import Run, TrainingDiverged, default_run_dir
 
 TrainFn = Callable[[Any, Run, bool], None]
 RewardFn = Callable[[Any, Run], Any]
-"""(config, run) -> the method's RewardSource for the off-policy loop (`lwail.rewards`)."""
+"""(config, run) -> the method's RewardSource for the off-policy loop (`lwail.rl.rewards`)."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ def recorded_config(config: RunConfig) -> dict[str, Any]:
     an ICVF phi, the file and how it was made (`encoder_path`, `encoder_steps`,
     `encoder_dataset`)."""
     from lwail.data.demos import expert_provenance
-    from lwail.encoders import encoder_provenance
+    from lwail.rl.encoders import encoder_provenance
     from lwail.tasks import get_task
 
     task = get_task(config.task)
@@ -119,9 +119,9 @@ def run_method_seeds(
     progress: bool = True,
 ) -> list[Path]:
     """Train the seeds of `configs` (alike but for the seed) in one process, with their TD3
-    updates stacked (`lwail.trainer.train_off_policy_seeds`), each into its own run folder. A
+    updates stacked (`lwail.fast.loop.train_off_policy_seeds`), each into its own run folder. A
     divergence or crash marks every seed's run failed (they share the process) and re-raises."""
-    from lwail.trainer import train_off_policy_seeds
+    from lwail.fast.loop import train_off_policy_seeds
 
     if method.reward is None:
         raise UserError(

@@ -7,7 +7,7 @@ Layout of `<out>/`:
   status.json    {"status": "running" | "complete" | "failed", "reason", "wall_time_s", "pid",
                  "host", "heartbeat" (rewritten at every evaluation), ...}
   checkpoint.pt  the off-policy loop's, IQ-Learn's and GAIL/AIRL's state at the last
-                 evaluation, until the run completes (`lwail.checkpoint`)
+                 evaluation, until the run completes (`lwail.experiments.checkpoint`)
   .lock          the writer's lock (`lwail.lock`)
   error.log      the traceback of a run that diverged or filled the disk (`lwail.methods.stop`)
   events.out.tfevents.*  TensorBoard's copy of curve.csv (as eval/<column>) and train.csv (its
@@ -145,8 +145,8 @@ def _csv(rows: list[dict[str, Any]]) -> str:
 
 
 CHECKPOINT = "checkpoint.pt"
-"""A resumable run's state at its last evaluation (`lwail.checkpoint`), in its folder until the
-run completes."""
+"""A resumable run's state at its last evaluation (`lwail.experiments.checkpoint`), in its folder
+until the run completes."""
 STAGED, OLD = ".new", ".old"
 """Suffixes of a `--force` rerun's folder beside the old run, and of the old run being swapped
 out."""
@@ -162,7 +162,8 @@ _evaluation_listener: ContextVar[EvaluationListener | None] = ContextVar(
 @contextmanager
 def reporting_evaluations(listener: EvaluationListener) -> Iterator[None]:
     """Hand `listener` the numbers of every evaluation a run logs in this context (this thread),
-    as it is logged: a Tune trial reports each one to Tune (`lwail.runner.ray_trainable`)."""
+    as it is logged: a Tune trial reports each one to Tune
+    (`lwail.experiments.runner.ray_trainable`)."""
     token = _evaluation_listener.set(listener)
     try:
         yield
@@ -302,8 +303,8 @@ class Run:
     def begin(self, resumable: bool = False) -> bool:
         """Take the folder's lock, then resume or start: True if the folder holds a checkpoint of
         this method and config and the caller can resume from it (`resumable`), which it then
-        loads (`lwail.checkpoint`); else clear a previous attempt's files and write config.json.
-        A checkpoint of another method or config is refused."""
+        loads (`lwail.experiments.checkpoint`); else clear a previous attempt's files and write
+        config.json. A checkpoint of another method or config is refused."""
         self.target.mkdir(parents=True, exist_ok=True)
         self.lock.acquire()
         try:

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from lwail.errors import UserError, choose
-from lwail.plugins import entry_point_objects
+from lwail.experiments.plugins import entry_point_objects
 
 SETTOTALMASS = "compiler attribute 'settotalmass' is deprecated"
 
@@ -109,13 +109,13 @@ def _mujoco(
 
 
 def _short_torso_kwargs() -> dict[str, Any]:
-    from lwail.mismatch import short_torso_xml  # writes the xml only when the task is used
+    from lwail.envs.mismatch import short_torso_xml  # writes the xml only when the task is used
 
     return {"xml_file": str(short_torso_xml())}
 
 
 def _maze(name: str, maze: str, steps: int, ref: tuple[float, float], dense: bool = False) -> Task:
-    from lwail import maze2d
+    from lwail.envs import maze2d
 
     reward = "dense, exp(-distance to the goal)" if dense else "sparse"
     return Task(
@@ -186,7 +186,7 @@ ENTRY_POINT_GROUP = "lwail.tasks"
 def all_tasks() -> dict[str, Task]:
     """Name -> task: the project's, then those the installed packages declare in the
     `lwail.tasks` entry-point group (a Task or a sequence of them, as for methods:
-    `lwail.registry`). A plugin may not reuse a name."""
+    `lwail.experiments.registry`). A plugin may not reuse a name."""
     tasks = dict(TASKS)
     for task in entry_point_objects(ENTRY_POINT_GROUP, Task):
         if task.name in tasks:

@@ -82,10 +82,10 @@ def no_bundled_encoders(tmp_path_factory: pytest.TempPathFactory) -> Iterator[No
     `encoders/`: the smoke tests' numbers then do not hang on the committed weights. The bundled
     encoders and `auto`'s choice of them are tested directly (tests/test_icvf.py). Session-wide,
     so that module fixtures (made before function ones) see it too."""
-    import lwail.encoders
+    import lwail.rl.encoders
 
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(lwail.encoders, "BUNDLED_ENCODERS", tmp_path_factory.mktemp("no-bundled"))
+        patch.setattr(lwail.rl.encoders, "BUNDLED_ENCODERS", tmp_path_factory.mktemp("no-bundled"))
         yield
 
 
@@ -99,8 +99,8 @@ def smoke_run(
     what only its run does. Tests read the folder; none may change it."""
     from helpers import smoke_config
 
+    from lwail.experiments.registry import get_method
     from lwail.methods import run_method
-    from lwail.registry import get_method
 
     root = tmp_path_factory.mktemp("smoke")
     done: dict[str, Path] = {}

@@ -48,7 +48,7 @@ shared 2-core machine (a scale never changes them). A method takes those its con
 def smoke_config(name: str, **fields: Any) -> Any:
     """Method `name`'s smoke-scale config on Hopper, with `SMALLER` and then `fields`: the config
     of the shared smoke runs (conftest.py's `smoke_run`) and of the tests that rerun them."""
-    from lwail.registry import get_method
+    from lwail.experiments.registry import get_method
 
     method = get_method(name)
     own = {f.name for f in dataclasses.fields(method.config("smoke", task="hopper"))}

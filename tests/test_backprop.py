@@ -1,4 +1,4 @@
-"""The hand-written backward pass of `lwail.backprop` against autograd, plain and stacked."""
+"""The hand-written backward pass of `lwail.fast.backprop` against autograd, plain and stacked."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import pytest
 import torch
 from torch import nn
 
-from lwail import backprop
-from lwail.nets import mlp
+from lwail.fast import backprop
+from lwail.rl.nets import mlp
 
 
 def random_layers(

@@ -26,9 +26,9 @@ from lwail.data import store
 from lwail.data.random import collect_random
 from lwail.data.store import load_episodes, local_dataset_ids
 from lwail.errors import UserError
+from lwail.experiments.registry import all_methods
 from lwail.io import write_with
 from lwail.progress import eval_line
-from lwail.registry import all_methods
 from lwail.report.frame import load_results, skipped
 from lwail.runs import read_status
 from lwail.tasks import get_task

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lwail.buffer import ReplayBuffer, SeedBuffers
+from lwail.fast.buffers import SeedBuffers
+from lwail.rl.buffer import ReplayBuffer
 
 
 def transition(i: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]:

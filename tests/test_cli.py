@@ -88,9 +88,9 @@ def test_expert_train_saves_a_policy_that_records_a_dataset(capsys, tmp_path):
     )  # fmt: skip
     assert code == 0 and policy.is_file()
     # The file holds the actor of the best evaluation, which replays to that evaluation's return.
-    from lwail.evaluation import evaluate
+    from lwail.rl.evaluation import evaluate
+    from lwail.rl.td3 import load_actor
     from lwail.tasks import get_task
-    from lwail.td3 import load_actor
 
     actor, meta = load_actor(policy)
     curve = pd.read_csv(Path(meta["run"]) / "curve.csv")

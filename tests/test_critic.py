@@ -4,7 +4,7 @@ import pytest
 import torch
 from torch import nn
 
-from lwail.critic import Critic, critic_loss, gradient_penalty, pseudo_reward
+from lwail.rl.critic import Critic, critic_loss, gradient_penalty, pseudo_reward
 
 
 def test_gradient_penalty_of_a_linear_critic_is_hand_computable():

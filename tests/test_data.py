@@ -20,8 +20,8 @@ from lwail.data.policies import load_policy
 from lwail.data.random import collect_random, random_dataset
 from lwail.data.store import Episode, load_episodes, make_episode, save_dataset
 from lwail.errors import UserError
+from lwail.rl.td3 import Actor, save_actor
 from lwail.tasks import get_task
-from lwail.td3 import Actor, save_actor
 
 HOPPER = get_task("hopper")
 SHARED_TQC = Path(__file__).resolve().parents[2] / "shared/data/experts/tqc-Hopper-v3.zip"

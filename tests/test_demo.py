@@ -11,8 +11,14 @@ import pytest
 import torch
 
 from lwail.config import LWAILConfig, scaled
-from lwail.demo import BUNDLED_EXPERT, DEMO_SUITE, record_demonstration, smoke_curves, torch_threads
-from lwail.encoders import train_task_encoder
+from lwail.experiments.demo import (
+    BUNDLED_EXPERT,
+    DEMO_SUITE,
+    record_demonstration,
+    smoke_curves,
+    torch_threads,
+)
+from lwail.experiments.suites import load_suite
 from lwail.io import write_json, write_text
 from lwail.paths import PROJECT_ROOT, data_home
 from lwail.report.build import build_report
@@ -20,8 +26,8 @@ from lwail.report.cells import with_settings
 from lwail.report.context import after_budget, longer_runs
 from lwail.report.frame import final_scores, load_results
 from lwail.report.tables import Budget
+from lwail.rl.encoders import train_task_encoder
 from lwail.runs import machine
-from lwail.suites import load_suite
 from lwail.tasks import get_task
 
 REFERENCE = PROJECT_ROOT / "results" / "demo-reference"

@@ -19,14 +19,15 @@ import numpy as np
 import pytest
 import torch
 
-from lwail.buffer import SeedBuffers
 from lwail.config import CriticConfig
-from lwail.icvf import ICVF, GoalSampler, ICVFConfig, Phi
-from lwail.rewards import SeedRewards, WassersteinReward
+from lwail.fast.buffers import SeedBuffers
+from lwail.fast.loop import Agents, SingleAgent
+from lwail.fast.scoring import CachedRewards, SeedRewards
+from lwail.fast.stacked import StackedTD3
+from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig, Phi
+from lwail.rl.rewards import WassersteinReward
+from lwail.rl.td3 import TD3, CompileMode, TD3Config
 from lwail.runs import Run, TrainStats
-from lwail.stacked import StackedTD3
-from lwail.td3 import TD3, CompileMode, TD3Config
-from lwail.trainer import Agents, SingleAgent
 
 HOST_READS = ("item", "tolist", "numpy", "__bool__", "__float__", "__int__", "__index__")
 
@@ -97,9 +98,9 @@ def transitions(rng: np.random.Generator, count: int) -> tuple[np.ndarray, ...]:
     return obs, actions, np.full(count, 0.5), obs + 0.1, np.zeros(count, dtype=bool)
 
 
-def wasserstein(encoder: Phi, rng: np.random.Generator) -> WassersteinReward:
+def wasserstein(encoder: Phi, rng: np.random.Generator) -> CachedRewards:
     expert = rng.normal(size=(20, 4)).astype(np.float32)
-    return WassersteinReward(
+    reward = WassersteinReward(
         encoder=copy.deepcopy(encoder),
         config=CriticConfig(),
         expert_obs=expert,
@@ -107,9 +108,8 @@ def wasserstein(encoder: Phi, rng: np.random.Generator) -> WassersteinReward:
         learning_starts=10,
         device="cpu",
         generator=torch.Generator().manual_seed(0),
-        cache_capacity=100,
-        score_whole_batch=True,  # what a GPU does
     )
+    return CachedRewards(reward, 100, score_whole_batch=True)  # what a GPU does
 
 
 @pytest.mark.parametrize("compile_mode", [None, "default"])

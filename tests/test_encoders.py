@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 import torch
 
-from lwail.contrastive import CURLConfig, CURLEncoder, PWDICEConfig, pwdice_loss, train_pwdice
 from lwail.data.demos import transitions
 from lwail.data.random import collect_random
-from lwail.registry import get_method
+from lwail.experiments.registry import get_method
+from lwail.rl.contrastive import CURLConfig, CURLEncoder, PWDICEConfig, pwdice_loss, train_pwdice
 from lwail.tasks import get_task
 
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from lwail.encoders import BUNDLED_ENCODERS
 from lwail.errors import UserError
-from lwail.icvf import (
+from lwail.rl.encoders import BUNDLED_ENCODERS
+from lwail.rl.icvf import (
     GoalSampler,
     ICVFConfig,
     Phi,
@@ -95,7 +95,7 @@ def test_corrupt_or_foreign_encoder_files_are_refused(tmp_path):
 def test_auto_takes_a_cache_at_the_run_budget_then_a_bundled_encoder_of_that_budget(
     tmp_path, monkeypatch
 ):
-    import lwail.encoders as encoders
+    import lwail.rl.encoders as encoders
 
     task, config = get_task("hopper"), ICVFConfig()
     monkeypatch.setenv("LWAIL_CACHE", str(tmp_path / "cache"))
@@ -130,7 +130,7 @@ def test_paper_scale_without_a_paper_budget_encoder_is_refused_in_one_line(
 )
 def test_the_paper_budget_of_icvf_is_the_authors_per_task(name, steps):
     from lwail.config import LWAILConfig, scaled
-    from lwail.encoders import icvf_steps
+    from lwail.rl.encoders import icvf_steps
 
     assert icvf_steps(LWAILConfig(task=name), get_task(name)) == steps
     assert icvf_steps(scaled(LWAILConfig(task=name), "quick"), get_task(name)) == 20_000

@@ -27,9 +27,9 @@ from baselines.imitation_methods import (
     tuned_hyperparameters,
 )
 from lwail.errors import UserError
-from lwail.icvf import Phi
+from lwail.experiments.registry import get_method
 from lwail.methods import run_method
-from lwail.registry import get_method
+from lwail.rl.icvf import Phi
 from lwail.runs import Run
 from lwail.tasks import get_task
 

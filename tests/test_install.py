@@ -12,8 +12,8 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 from baselines.imitation_optional import IMITATION_METHODS, INSTALL_IMITATION
+from lwail.experiments.registry import all_methods
 from lwail.paths import PROJECT_ROOT
-from lwail.registry import all_methods
 
 
 def test_the_lock_pins_every_declared_dependency_within_its_range():

@@ -11,8 +11,8 @@ import torch
 from helpers import smoke_config
 
 from baselines.iqlearn import SquashedGaussianActor, iq_loss, resolve
+from lwail.experiments.registry import get_method
 from lwail.methods import run_method
-from lwail.registry import get_method
 from lwail.tasks import get_task
 
 

@@ -13,13 +13,13 @@ from helpers import smoke_config, timeless_curve
 
 from baselines.common import make_venv
 from baselines.lwail_ppo import PseudoRewardVecEnv
-from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
-from lwail.critic import pseudo_reward
-from lwail.encoders import Identity
+from lwail.experiments.registry import get_method
 from lwail.methods import run_method
-from lwail.registry import get_method
-from lwail.rewards import WassersteinReward
+from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.critic import pseudo_reward
+from lwail.rl.encoders import Identity
+from lwail.rl.rewards import WassersteinReward
 from lwail.tasks import get_task
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lwail.maze2d import GOAL_RADIUS, LAYOUTS, WaypointController
+from lwail.envs.maze2d import GOAL_RADIUS, LAYOUTS, WaypointController
 from lwail.tasks import get_task
 
 # D4RL's maze strings (d4rl/pointmaze/maze_model.py), rows separated by '\'.
@@ -106,7 +106,7 @@ def test_dense_maze_rewards_exp_of_minus_the_distance_to_the_goal():
 
 def test_random_data_starts_all_over_the_maze():
     from lwail.data.random import collect_random
-    from lwail.maze2d import free_cells
+    from lwail.envs.maze2d import free_cells
 
     maze = LAYOUTS["Medium"]
     episodes = collect_random(get_task("maze2d-medium"), 6000, seed=0)  # 10 episodes of 600

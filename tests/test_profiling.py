@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from lwail.profiling import Stopwatch
+from lwail.fast.profiling import Stopwatch
 
 
 def test_sections_count_only_the_window_s_steps():

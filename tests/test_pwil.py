@@ -22,10 +22,10 @@ from baselines.pwil import (
     PWILTD3Config,
     make_rewarder,
 )
-from lwail.buffer import ReplayBuffer
 from lwail.data.demos import Demonstrations
+from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.rewards import TRUE_REWARD
 from lwail.tasks import get_task
-from lwail.trainer import TRUE_REWARD
 
 
 def expert_atoms(n: int = 50, d: int = 11, seed: int = 0) -> np.ndarray:

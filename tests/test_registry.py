@@ -1,11 +1,11 @@
-"""The registry of methods by name (lwail/registry.py)."""
+"""The registry of methods by name (lwail/experiments/registry.py)."""
 
 from __future__ import annotations
 
 import pytest
 
 from lwail.errors import UserError
-from lwail.registry import all_methods, get_method
+from lwail.experiments.registry import all_methods, get_method
 
 
 def test_unknown_method_lists_the_valid_ones():

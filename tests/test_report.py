@@ -138,10 +138,10 @@ def build_tree(root: Path) -> Path:
 
 
 def write_maze_run(root: Path) -> Path:
-    """A maze2d LWAIL run on raw states that saved its critic (as lwail.rewards does)."""
+    """A maze2d LWAIL run on raw states that saved its critic (as lwail.rl.rewards does)."""
     import torch
 
-    from lwail.critic import Critic
+    from lwail.rl.critic import Critic
 
     critic = {"hidden": [8, 8], "input_form": "concat"}
     folder = write_run(
@@ -487,7 +487,7 @@ def test_typeset_text_is_never_read_as_markup(tmp_path: Path) -> None:
 
 
 def test_heatmap_of_a_toy_reward_masks_the_walls() -> None:
-    from lwail.maze2d import layout
+    from lwail.envs.maze2d import layout
     from lwail.report.figures import maze_grid, reward_heatmap
 
     maze = layout("Medium")

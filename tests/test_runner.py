@@ -24,11 +24,11 @@ from helpers import run_cli
 
 from lwail.config import RunConfig
 from lwail.errors import UserError
+from lwail.experiments.registry import all_methods
+from lwail.experiments.runner import _locked, run_trials
+from lwail.experiments.suites import load_suite, plan
 from lwail.methods import Method
 from lwail.paths import PROJECT_ROOT
-from lwail.registry import all_methods
-from lwail.runner import _locked, run_trials
-from lwail.suites import load_suite, plan
 
 CALLS: list[str] = []
 
@@ -219,7 +219,7 @@ def ray_address(private_data_home):
     runner in a subprocess joins it through --address."""
     import ray
 
-    from lwail.runner import start_ray
+    from lwail.experiments.runner import start_ray
 
     started = start_ray(num_cpus=2)
     yield ray.get_runtime_context().gcs_address

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from baselines.sac import SAC
-from lwail.td3 import Batch
+from lwail.rl.td3 import Batch
 
 
 def test_sac_critics_learn_a_one_step_return_and_the_temperature_follows_entropy():

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from helpers import smoke_config
 
-from lwail.registry import all_methods
+from lwail.experiments.registry import all_methods
 
 CURVE_COLUMNS = {
     "step",

@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 
 from lwail.errors import UserError
+from lwail.experiments.registry import all_methods
+from lwail.experiments.suites import load_suite, plan, slugify, suite_names
 from lwail.paths import PROJECT_ROOT
-from lwail.registry import all_methods
 from lwail.report.frame import task_column
-from lwail.suites import load_suite, plan, slugify, suite_names
 
 MUJOCO = ("hopper", "halfcheetah", "walker2d", "ant")
 # The appendix's tables and figures: columns (as tasks) and row names, as printed.

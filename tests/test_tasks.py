@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lwail.envs.mismatch import short_torso_xml
 from lwail.errors import UserError
-from lwail.mismatch import short_torso_xml
 from lwail.tasks import TASKS, get_task
 
 

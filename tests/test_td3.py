@@ -9,8 +9,8 @@ import pytest
 import torch
 from torch import nn
 
-from lwail.stacked import StackedTD3
-from lwail.td3 import TD3, Batch, CompileMode, TD3Config
+from lwail.fast.stacked import StackedTD3
+from lwail.rl.td3 import TD3, Batch, CompileMode, TD3Config
 
 
 def batch(seed: int, n: int = 64) -> Batch:

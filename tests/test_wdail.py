@@ -23,10 +23,10 @@ from baselines.wdail import (
     wdail_critic_loss,
     wdail_reward,
 )
-from lwail.buffer import ReplayBuffer
 from lwail.data.demos import expert_demonstrations
+from lwail.experiments.registry import get_method
 from lwail.methods import run_method
-from lwail.registry import get_method
+from lwail.rl.buffer import ReplayBuffer
 from lwail.runs import Run
 from lwail.tasks import get_task
 

@@ -20,8 +20,8 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from lwail.envs.maze2d import WaypointController
 from lwail.errors import UserError
-from lwail.maze2d import WaypointController
 from lwail.tasks import Task
 
 WAYPOINT_NOISE = 0.5
@@ -94,7 +94,7 @@ def _td3_policy(path: Path, task: Task) -> Policy:
     like TD3's evaluation. Stochastic recording uses `--noise`."""
     import torch
 
-    from lwail.td3 import load_actor
+    from lwail.rl.td3 import load_actor
 
     actor, metadata = load_actor(path)
     if actor.obs_dim != task.obs_dim or actor.act_dim != task.act_dim:

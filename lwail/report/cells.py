@@ -38,8 +38,8 @@ EMBEDDINGS = ("none", "pwdice", "curl")
 
 @cache
 def paper_grids() -> dict[str, Any]:
-    """The suite (lwail.suites.Suite) of every paper table and figure, by name."""
-    from lwail.suites import load_suite
+    """The suite (lwail.experiments.suites.Suite) of every paper table and figure, by name."""
+    from lwail.experiments.suites import load_suite
 
     return {name: load_suite(name) for name in [*paper_tables(), *FIGURES]}
 
@@ -47,7 +47,7 @@ def paper_grids() -> dict[str, Any]:
 @cache
 def setting_keys() -> tuple[str, ...]:
     """`encoder` and every option key that any suite file's rows set, as dotted keys."""
-    from lwail.suites import load_suite, suite_names
+    from lwail.experiments.suites import load_suite, suite_names
 
     keys = {"encoder"}
     for name in suite_names():
@@ -86,7 +86,7 @@ def learner(method: str) -> tuple[Any, ...] | None:
     """What a method trains: its train function, config class, reward and the defaults it sets
     on keys that are not setting keys (None if not registered). Methods that differ only in a
     setting key's default (lwail and lwail-noemb: `encoder`) share it."""
-    from lwail.registry import all_methods
+    from lwail.experiments.registry import all_methods
 
     registered = all_methods().get(method)
     if registered is None:
@@ -104,7 +104,7 @@ def defaults(
     scale it does not know) with `options` (typed dotted overrides) applied; None for a method
     that is not registered."""
     from lwail.config import SCALES, to_dict
-    from lwail.registry import all_methods
+    from lwail.experiments.registry import all_methods
 
     registered = all_methods().get(method)
     if registered is None:
@@ -130,8 +130,8 @@ def run_setting(method: str, scale: str, config: dict[str, Any]) -> dict[str, An
 @cache
 def row_setting(suite: str, label: str, scale: str) -> dict[str, Any] | None:
     """The setting keys' values a suite row asks for at `scale`."""
+    from lwail.experiments.registry import all_methods
     from lwail.parsing import typed_overrides
-    from lwail.registry import all_methods
 
     row = paper_grids()[suite].row(label)
     method = all_methods().get(row.method)

@@ -26,7 +26,7 @@ from lwail.report.stats import MIN_SEEDS
 from lwail.report.tables import PAPER_STEPS, budgets
 
 if TYPE_CHECKING:
-    from lwail.maze2d import Layout
+    from lwail.envs.maze2d import Layout
 
 WIDTH = 7.0
 """Inches: the PDF's text width."""

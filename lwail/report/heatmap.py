@@ -2,14 +2,14 @@
 expert's path to draw over it.
 
 The folder of an LWAIL run on a maze2d task holds `critic.pt`, written as
-`torch.save(critic.state_dict())` of the run's final `lwail.critic.Critic`
-(`lwail.rewards.WassersteinReward`) and read back with `weights_only=True`. The critic is
+`torch.save(critic.state_dict())` of the run's final `lwail.rl.critic.Critic`
+(`lwail.rl.rewards.WassersteinReward`) and read back with `weights_only=True`. The critic is
 rebuilt from config.json's `config`: `critic.hidden` and `critic.input_form`, and its encoder from
 `config.encoder_path` (the phi file the run used, `auto` resolved) if present, else
 `config.encoder` when that is `none` or a file path.
 
 Each grid point (x, y) is scored as a ball at rest there, s = s' = (x, y, 0, 0):
-reward = sigmoid(-f(phi(s), phi(s'))), through `lwail.critic.pseudo_reward`. The critic's input
+reward = sigmoid(-f(phi(s), phi(s'))), through `lwail.rl.critic.pseudo_reward`. The critic's input
 is 8 numbers and a picture shows 2: this slice lets the reward vary with position alone. It is
 close to what the critic sees wherever the expert's consecutive states are a small fraction of
 a cell apart (`ExpertPath.step`, printed in the report beside its speed, so that the reader can
@@ -42,8 +42,8 @@ def maze_of(task: str) -> str | None:
 
 
 def _encoder(config: dict[str, Any]) -> Any:
-    from lwail.encoders import Identity
-    from lwail.icvf import load_encoder
+    from lwail.rl.encoders import Identity
+    from lwail.rl.icvf import load_encoder
 
     name = config.get("encoder_path") or config.get("encoder")
     if name == "none":
@@ -57,7 +57,7 @@ def critic_reward(run_dir: Path) -> Callable[[np.ndarray], np.ndarray]:
     """reward(points (N, 2) of (x, y) in PointMaze metres) -> (N,) from `run_dir`'s critic.pt."""
     import torch
 
-    from lwail.critic import Critic, pseudo_reward
+    from lwail.rl.critic import Critic, pseudo_reward
 
     config = json.loads((run_dir / "config.json").read_text())["config"]
     encoder = _encoder(config)

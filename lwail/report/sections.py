@@ -42,7 +42,7 @@ from lwail.report.tables import (
 from lwail.report.verdicts import CLAIMS, CRITERION, Claim, Verdict, budget_text
 
 if TYPE_CHECKING:
-    from lwail.maze2d import Layout
+    from lwail.envs.maze2d import Layout
 
 FINAL = (
     f"A run's final score is the mean D4RL-normalized score of its last {FINAL_EVALS} "
@@ -309,8 +309,8 @@ def heatmap_section(scores: pd.DataFrame, results: Path) -> Section:
 
 
 def _layout(task: str) -> Layout:
-    """The maze of a maze2d task (imported on use: lwail.maze2d loads gymnasium-robotics)."""
-    from lwail.maze2d import layout
+    """The maze of a maze2d task (imported on use: lwail.envs.maze2d loads gymnasium-robotics)."""
+    from lwail.envs.maze2d import layout
 
     return layout(maze_of(task))
 
@@ -322,7 +322,7 @@ def other_grids_section(
     without a suite by method and setting), with learning curves per task; with a `context`,
     its longer runs of the same rows behind the curves, and what they show after the grid's
     budget for the suite's first row."""
-    from lwail.suites import load_suite, suite_names
+    from lwail.experiments.suites import load_suite, suite_names
 
     section = Section("Our other grids: every run by its own suite")
     names = sorted(set(scores["suite"]) - set(paper_grids()) - {NO_SUITE})

@@ -1,4 +1,4 @@
-"""What installed packages add to lwail through entry points (`lwail.registry` reads the
+"""What installed packages add to lwail through entry points (`lwail.experiments.registry` reads the
 `lwail.methods` group, `lwail.tasks` the `lwail.tasks` group)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""TD3's gradients written out for its ReLU MLPs: the update's default (`lwail.td3`).
+"""TD3's gradients written out for its ReLU MLPs: the update's default (`lwail.rl.td3`).
 
 Why by hand: on CPU a TD3 update of 256-wide networks is a dozen matmuls near the core's float32
 peak, and autograd's work around them (graph nodes, gradient accumulation, a fresh buffer per
@@ -9,7 +9,7 @@ autograd's), with less around them: the update is 1.09x autograd's (`bench/kerne
 graph (`compile_mode`): on a GPU, one CUDA-graph replay.
 
 A network is its `Layers`: (weight, bias) pairs as `nn.Linear` holds them, (out, in) and (out,),
-or stacked over K seeds (`lwail.stacked`), (K, out, in) and (K, out), with ReLU between layers.
+or stacked over K seeds (`lwail.fast.stacked`), (K, out, in) and (K, out), with ReLU between layers.
 Every function takes either form; the batch is the second-to-last dim, so a loss is 0-d, or
 (K,) for stacked seeds.
 """

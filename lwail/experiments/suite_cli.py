@@ -24,7 +24,7 @@ def _names(text: str) -> list[str]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `suite` command group; each leaf sets `func(args) -> int`."""
-    from lwail.suites import suite_names
+    from lwail.experiments.suites import suite_names
     from lwail.tasks import all_tasks
 
     suite = subparsers.add_parser("suite", help="the paper's tables and figures as grids of runs")
@@ -82,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from lwail.suites import load_suite, suite_names
+    from lwail.experiments.suites import load_suite, suite_names
 
     print(f"{'suite':<10}{'rows':>6}{'paper':>7}{'tasks':>7}{'seeds':>7}{'trials':>8}  title")
     for name in suite_names():
@@ -99,10 +99,10 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from lwail.registry import all_methods
-    from lwail.runner import Resources, run_trials
+    from lwail.experiments.registry import all_methods
+    from lwail.experiments.runner import Resources, run_trials
+    from lwail.experiments.suites import DEFAULT_STORAGE, load_suite, plan, select_rows
     from lwail.runs import read_status
-    from lwail.suites import DEFAULT_STORAGE, load_suite, plan, select_rows
 
     suite = load_suite(args.name)
     storage = args.out or DEFAULT_STORAGE

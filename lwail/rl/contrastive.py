@@ -22,9 +22,9 @@ from torch import Tensor, nn
 from tqdm import tqdm
 
 from lwail.errors import UserError, first_line
-from lwail.icvf import Phi
 from lwail.io import write_with
-from lwail.nets import mlp
+from lwail.rl.icvf import Phi
+from lwail.rl.nets import mlp
 
 PWDICE_KIND = "lwail-pwdice-encoder"
 

@@ -33,7 +33,7 @@ from lwail.errors import UserError
 from lwail.paths import PROJECT_ROOT, cache_dir, data_home
 
 if TYPE_CHECKING:
-    from lwail.suites import Suite
+    from lwail.experiments.suites import Suite
     from lwail.tasks import Task
 
 BUNDLED_EXPERT = PROJECT_ROOT / "experts" / "hopper-td3.pt"
@@ -92,12 +92,12 @@ def run_demo(config: DemoConfig) -> Path:
     when a trial failed (after the report of the others is written)."""
     from lwail.config import LWAILConfig, scaled
     from lwail.data.random import random_dataset
-    from lwail.encoders import icvf_cache_path, icvf_steps, train_task_encoder
+    from lwail.experiments.runner import run_trials
+    from lwail.experiments.suites import load_suite, plan
     from lwail.io import write_json
     from lwail.report.build import build_report
-    from lwail.runner import run_trials
+    from lwail.rl.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.runs import git_commit, machine, read_status
-    from lwail.suites import load_suite, plan
     from lwail.tasks import get_task
 
     if not config.expert.is_file():
@@ -181,8 +181,8 @@ def smoke_curves(suite: Suite, storage: Path) -> dict[str, list[list[float]]]:
     [[step, return], ...]. A cheap fingerprint of what the training code computes: demo.json
     records it beside the measured runs and tests/test_demo.py recomputes it, so that a change
     to the numbers cannot leave the committed reference describing older code unnoticed."""
-    from lwail.runner import run_trials
-    from lwail.suites import plan
+    from lwail.experiments.runner import run_trials
+    from lwail.experiments.suites import plan
 
     trials = plan(suite, scale=SMOKE_SCALE, seeds=(SMOKE_SEED,), storage=storage)
     # Their progress lines are not kept: `storage` is a scratch folder, the numbers are returned.

@@ -1,13 +1,14 @@
 """Run a suite's trials: each a Ray Tune trial (`ray`), or one after another in this process
 (`serial`, for debugging). Both executors call `execute_trial`, which trains one run into its
-folder with `run_method`; the runner decides nothing about the grid (`lwail.suites` does).
+folder with `run_method`; the runner decides nothing about the grid (`lwail.experiments.suites`
+does).
 
 Resuming is by the run folders, not by Tune's experiment state, so it works the same for both
 executors and across crashes: a trial whose status.json says `complete` is not run again
 (checked before scheduling and again when the trial starts); any other trial (`running` when the
 runner was killed, `failed`, no folder) runs again in its folder: the off-policy methods and
-IQ-Learn resume from the checkpoint of their last evaluation (`lwail.checkpoint`), so does a
-trial Ray retries after a crash; the PPO-based methods resume from their last evaluation too,
+IQ-Learn resume from the checkpoint of their last evaluation (`lwail.experiments.checkpoint`), so
+does a trial Ray retries after a crash; the PPO-based methods resume from their last evaluation too,
 their envs starting new episodes; BC starts over from step 0.
 
 Reuse: a trial whose exact run (same method, same resolved config, hence the same seed) is
@@ -37,9 +38,9 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from lwail.errors import UserError
+from lwail.experiments.suites import Trial, suite_root
 from lwail.io import write_json
 from lwail.runs import read_status, reporting_evaluations
-from lwail.suites import Trial, suite_root
 
 EXECUTORS = ("ray", "serial")
 RAY_TEMP_DIR = Path(os.environ.get("LWAIL_RAY_TMP") or f"/tmp/lwail-ray-{os.getuid()}")
@@ -121,8 +122,8 @@ def execute_trial(spec: dict[str, Any]) -> dict[str, Any]:
     os.environ.update(spec["env"])
     import torch
 
+    from lwail.experiments.registry import get_method
     from lwail.methods import run_method
-    from lwail.registry import get_method
 
     threads = torch.get_num_threads()
     torch.set_num_threads(spec["threads"])
@@ -225,7 +226,7 @@ def _locked(root: Path) -> Iterator[None]:
 def _config_json(trial: Trial, device: str) -> Any:
     """The config a trial's run would record, as config.json holds it."""
     from lwail.config import to_dict
-    from lwail.registry import get_method
+    from lwail.experiments.registry import get_method
 
     method = get_method(trial.method)
     config = method.config(

@@ -7,21 +7,18 @@ ends are not terminals: TD3 bootstraps through them. Evaluations at step 0 and e
 
 The loop runs K seeds in lockstep: K = 1 for a plain run (`train_off_policy`), or several in
 one process (`train_off_policy_seeds`, `lwail train --seeds`), each with its own env, noise,
-buffer, reward source and run folder: their buffers one tensor (`lwail.buffer.SeedBuffers`),
-their TD3 updates stacked into one (`lwail.stacked`).
+buffer, reward source and run folder: their buffers one tensor (`lwail.fast.buffers`), their
+TD3 updates stacked into one (`lwail.fast.stacked`). Its TD3 takes the hand-written gradients
+(`lwail.fast.backprop`).
 
 A plain run saves a checkpoint after every evaluation and resumes from it when its folder
-holds one (`lwail.checkpoint`); batched seeds do neither.
+holds one (`lwail.experiments.checkpoint`); batched seeds do neither.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
-import shutil
-import sys
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -29,20 +26,20 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from lwail.buffer import ReplayBuffer, SeedBuffers, to_device
-from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
-from lwail.config import COMPILE_MIN_UPDATES, OffPolicyConfig
-from lwail.evaluation import Evaluations, PairScorer
-from lwail.profiling import Stopwatch
+from lwail.config import OffPolicyConfig
+from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
+from lwail.fast.buffers import SeedBuffers
+from lwail.fast.profiling import Stopwatch
+from lwail.fast.scoring import SeedRewards
+from lwail.fast.stacked import StackedTD3
 from lwail.progress import Progress
-from lwail.rewards import RewardSource, SeedRewards
+from lwail.rl.buffer import ReplayBuffer, to_device
+from lwail.rl.evaluation import Evaluations, scorer_on
+from lwail.rl.learner import make_agent, matmul_precision
+from lwail.rl.rewards import TRUE_REWARD, RewardSource
+from lwail.rl.td3 import TD3, Batch
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
-from lwail.stacked import StackedTD3
 from lwail.tasks import get_task
-from lwail.td3 import TD3, Batch, CompileMode
-
-TRUE_REWARD = "true_reward"
-"""The info key where an env wrapper that replaces the reward keeps the env's own."""
 
 
 def train_off_policy(
@@ -65,7 +62,7 @@ def train_off_policy(
     The run saves its whole state after every evaluation (`<out>/checkpoint.pt`), and goes on
     from there if its folder holds a checkpoint of the same method and config (`Run.begin`).
     """
-    agent = make_agent(config)
+    agent = make_agent(config, hand_gradients=True)
     hook = (
         None if on_evaluation is None else lambda k, step, stats: on_evaluation(step, stats, agent)
     )
@@ -86,7 +83,7 @@ def train_off_policy_seeds(
 ) -> StackedTD3:
     """Train the K seeds of `configs` (alike but for the seed) in one process: each seed has
     its own env, exploration noise, replay buffer, reward source and run folder, and their TD3
-    updates run as one stacked update (`lwail.stacked`). Seed k follows the same random streams
+    updates run as one stacked update (`lwail.fast.stacked`). Seed k follows the same random streams
     as a separate run of `configs[k]`, so its results are that run's up to float rounding.
 
     No checkpoints: an interrupted batch starts over, and a seed's folder holding a plain run's
@@ -94,7 +91,7 @@ def train_off_policy_seeds(
     first = dataclasses.replace(configs[0], seed=0)
     if any(dataclasses.replace(c, seed=0) != first for c in configs):
         raise ValueError("batched seeds must share every config field but the seed")
-    agents = [make_agent(c) for c in configs]
+    agents = [make_agent(c, hand_gradients=True) for c in configs]
     stacked = StackedTD3(agents, [agent.generator for agent in agents])  # type: ignore[misc]
     with matmul_precision(configs[0].matmul_precision):
         train_seeds(configs, rewards, runs, stacked, progress, watch)
@@ -136,61 +133,6 @@ class SingleAgent:
 
     def update(self, batch: Batch) -> list[dict[str, torch.Tensor]]:
         return [self.agent.update(batch.member(0))]
-
-
-def make_agent(config: OffPolicyConfig) -> TD3:
-    """The seed's TD3, its networks drawn from torch's global generator seeded by the seed,
-    and its own generator (replay sampling, target noise)."""
-    task = get_task(config.task)
-    device = torch.device(config.device)
-    torch.manual_seed(config.seed)
-    generator = torch.Generator(device=device).manual_seed(config.seed)
-    env = task.make_env()
-    max_action = float(env.action_space.high[0])
-    env.close()
-    return TD3(
-        obs_dim=task.obs_dim,
-        act_dim=task.act_dim,
-        max_action=max_action,
-        config=config.td3,
-        device=device,
-        generator=generator,
-        compile_mode=compile_mode(config),
-    )
-
-
-def compile_mode(config: OffPolicyConfig) -> CompileMode | None:
-    """How the run's TD3 update is compiled: not at all, into fused kernels (CPU), or into
-    fused kernels replayed as CUDA graphs (GPU). 'auto' compiles runs long enough to repay the
-    compilation, on CPU only where the C++ compiler torch.compile builds them with is found."""
-    gpu = torch.device(config.device).type == "cuda"
-    if config.compile == "auto":
-        updates = config.total_steps - config.learning_starts + 1
-        on = updates >= COMPILE_MIN_UPDATES and (gpu or cpp_compiler() is not None)
-    else:
-        on = config.compile == "on"
-    if not on:
-        return None
-    return "reduce-overhead" if gpu else "default"
-
-
-def cpp_compiler() -> str | None:
-    """The path of the C++ compiler torch.compile uses on CPU ($CXX, else g++; clang++ on
-    macOS), or None."""
-    default = "clang++" if sys.platform == "darwin" else "g++"
-    return shutil.which(os.environ.get("CXX", default))
-
-
-@contextmanager
-def matmul_precision(precision: str) -> Iterator[None]:
-    """torch's float32 matmul precision set for the block, and restored after it: the setting
-    is process-wide, and one process may run several configs (tests, `lwail demo`)."""
-    before = torch.get_float32_matmul_precision()
-    torch.set_float32_matmul_precision(precision)
-    try:
-        yield
-    finally:
-        torch.set_float32_matmul_precision(before)
 
 
 @dataclass
@@ -295,11 +237,6 @@ def train_seeds(
     for seed in seeds:
         seed.reward.save(seed.run.out)
         seed.evaluations.finish()
-
-
-def scorer_on(reward: RewardSource, device: torch.device) -> PairScorer:
-    """The reward's evaluation stats of the (host) evaluation pairs, computed on `device`."""
-    return lambda obs, next_obs: reward.evaluation_stats(obs.to(device), next_obs.to(device))
 
 
 def save_seed(seed: Seed, agent: TD3, step: int, stats: dict[str, float]) -> None:

@@ -2,7 +2,7 @@
 resumes it as if it had never stopped.
 
 `<run>/checkpoint.pt` (`lwail.runs.CHECKPOINT`) is rewritten atomically after every evaluation
-of the off-policy loop (`lwail.trainer`: LWAIL and its variants, TD3, PWIL) and of IQ-Learn's
+of the off-policy loop (`lwail.fast.loop`: LWAIL and its variants, TD3, PWIL) and of IQ-Learn's
 (`baselines.iqlearn`), and deleted when the run completes (`--keep-checkpoint` keeps it). It
 holds tensors (numpy arrays become tensors) and plain containers only, and loads with
 `torch.load(weights_only=True)`: a checkpoint cannot run code. Every loop saves here the step,

@@ -7,7 +7,7 @@ now on the task's random dataset, if that is short (at most AUTO_TRAIN_MAX_STEPS
 is never trained inside a run, nor replaced by a shorter-trained one: the run is refused with the
 command that makes it (docs/algorithm.md, "ICVF budget").
 `none` is the identity (raw states); `pwdice` and `curl` are Table 5's contrastive embeddings
-(`lwail.contrastive`). A path loads any saved phi, the authors' included.
+(`lwail.rl.contrastive`). A path loads any saved phi, the authors' included.
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ import torch
 from torch import Tensor, nn
 
 from lwail.config import EncoderConfig
-from lwail.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pwdice
 from lwail.data.random import D4RL_SIZE, random_dataset_id
 from lwail.errors import UserError
-from lwail.icvf import ICVFConfig, Phi, load_encoder, save_encoder, train_icvf
 from lwail.paths import PROJECT_ROOT, cache_dir
+from lwail.rl.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pwdice
+from lwail.rl.icvf import ICVFConfig, Phi, load_encoder, save_encoder, train_icvf
 from lwail.tasks import Task
 
 BUNDLED_ENCODERS = PROJECT_ROOT / "encoders"

@@ -1,6 +1,7 @@
-"""K seeds' TD3 as one set of stacked networks, so that one process trains K seeds.
+"""K seeds' TD3 (`StackedTD3`) and LWAIL critics (`StackedCritics`) as stacked networks, so
+that one process trains K seeds.
 
-Each seed's TD3 (`lwail.td3.TD3`) is built exactly as a separate run builds it, then its
+Each seed's TD3 (`lwail.rl.td3.TD3`) is built exactly as a separate run builds it, then its
 networks are stacked: a layer's weights become (K, out, in), and the K seeds' batches go through
 one batched matmul (`torch.baddbmm`) per layer instead of K small ones. Nothing is shared: the
 K losses are summed, and since no parameter belongs to two seeds, each seed's gradient is the
@@ -22,7 +23,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from lwail.td3 import TD3, Actor, Batch, TD3Config, TD3Update
+from lwail.fast import backprop
+from lwail.rl.critic import Critic, pair_input
+from lwail.rl.td3 import TD3, Actor, Batch, TD3Config, TD3Update
 
 
 class StackedMLP(nn.Module):
@@ -41,7 +44,7 @@ class StackedMLP(nn.Module):
         )
 
     def layers(self) -> list[tuple[Tensor, Tensor]]:
-        """The (K, out, in) weights and (K, out) biases, layer by layer (`lwail.backprop`)."""
+        """The (K, out, in) weights and (K, out) biases, layer by layer (`lwail.fast.backprop`)."""
         return list(zip(self.weights, self.biases, strict=True))
 
     def member(self, k: int, x: Tensor) -> Tensor:
@@ -125,3 +128,38 @@ class StackedTD3(TD3Update):
         )
         columns = self.gradient_steps(batch, noise)
         return [{key: column[k] for key, column in columns.items()} for k in range(len(self))]
+
+
+class StackedCritics:
+    """K critics of one shape as one: row k of (K, B, 2d) inputs goes through critic k, with
+    one batched matmul per layer (`lwail.fast.backprop`) instead of K small ones.
+
+    A snapshot of the K critics' weights, for scoring without gradients: rebuild it after any
+    of them is updated. Row k is critic k's f up to the float rounding of batched matmuls.
+    """
+
+    def __init__(self, critics: Sequence[Critic]) -> None:
+        self.input_form = critics[0].input_form
+        per_critic = [backprop.linear_layers(c.net) for c in critics]
+        self.layers = [
+            (
+                torch.stack([w.detach() for w, _ in layer]),
+                torch.stack([b.detach() for _, b in layer]),
+            )
+            for layer in zip(*per_critic, strict=True)
+        ]
+
+    @staticmethod
+    def can_stack(critics: Sequence[Critic]) -> bool:
+        """The critics share an input form and their layers' shapes."""
+        shapes = [(c.input_form, [p.shape for p in c.parameters()]) for c in critics]
+        return all(shape == shapes[0] for shape in shapes)
+
+    def pair_input(self, phi_s: Tensor, phi_next: Tensor) -> Tensor:
+        """(K, B, d), (K, B, d) -> (K, B, 2d)."""
+        return pair_input(phi_s, phi_next, self.input_form)
+
+    def __call__(self, x: Tensor) -> Tensor:
+        """(K, B, 2d) -> (K, B)."""
+        with torch.no_grad():
+            return backprop.forward(self.layers, x)[0].squeeze(-1)

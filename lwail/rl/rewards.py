@@ -1,13 +1,13 @@
 """Where a TD3 learner's reward comes from: the env's, its sigmoid, or LWAIL's critic.
 
-The off-policy loop (`lwail.trainer`) is the same for all three; only this object differs. A
+The off-policy loop (`lwail.algorithm.train_reference`, `lwail.fast.loop`) is the same for all
+three; only this object differs. A
 reward source scores sampled batches, runs its own update schedule after each env step, and
 reports the per-step pseudo-reward at evaluation (Figures 8 and 9).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -15,13 +15,16 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from lwail.buffer import ReplayBuffer
 from lwail.config import CriticConfig
-from lwail.contrastive import CURLEncoder
-from lwail.critic import Critic, StackedCritics, critic_loss, pseudo_reward
-from lwail.encoders import embed
 from lwail.io import write_with
-from lwail.td3 import Batch
+from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.contrastive import CURLEncoder
+from lwail.rl.critic import Critic, critic_loss, pseudo_reward
+from lwail.rl.encoders import embed
+from lwail.rl.td3 import Batch
+
+TRUE_REWARD = "true_reward"
+"""The info key where an env wrapper that replaces the reward keeps the env's own."""
 
 
 class RewardSource(Protocol):
@@ -41,7 +44,8 @@ class RewardSource(Protocol):
         ...
 
     def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
-        """A transition (1, obs) -> (1, obs) was stored at buffer position `index`."""
+        """A transition (1, obs) -> (1, obs) was stored at buffer position `index` (what a
+        source that caches per transition keys on: `lwail.fast.scoring`)."""
         ...
 
     def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
@@ -49,7 +53,8 @@ class RewardSource(Protocol):
         ...
 
     def checkpoint(self, buffer: ReplayBuffer) -> dict[str, Any]:
-        """The source's state for a checkpoint (`lwail.checkpoint`), `buffer` the one it sees."""
+        """The source's state for a checkpoint (`lwail.experiments.checkpoint`), `buffer` the one it
+        sees."""
         ...
 
     def restore(self, state: dict[str, Any], buffer: ReplayBuffer) -> None:
@@ -107,11 +112,10 @@ class WassersteinReward:
     then every `update_every` steps it takes `update_steps` full-batch steps on exactly the
     `update_every` pairs gathered since, against as many expert pairs.
 
-    With `cache_capacity`, the frozen encoder's phi(s) and phi(s') of every stored transition
-    are kept by buffer position (`observe`), and so is its reward with the critic version that
-    scored it: a replay batch re-scores only the transitions the current critic has not seen.
-    The same numbers as relabelling the whole buffer after every critic update, at a cost
-    bounded by what is sampled, not by the buffer's size. Only for frozen encoders.
+    A replay batch is scored from its states by the current critic: the same numbers as
+    relabelling the whole buffer after every critic update, since the reward is a pure function
+    of (s, s') between updates. The fast loop scores from cached embeddings instead
+    (`lwail.fast.scoring.CachedRewards`).
     """
 
     learned = True
@@ -126,17 +130,8 @@ class WassersteinReward:
         learning_starts: int,
         device: torch.device | str,
         generator: torch.Generator,
-        cache_capacity: int | None = None,
-        score_whole_batch: bool | None = None,
     ) -> None:
-        """`score_whole_batch` (default: on a GPU): score every sampled pair from the cached
-        embeddings, rather than only those the current critic has not scored. The same
-        rewards; picking the stale ones costs a host sync per step, which a GPU feels more
-        than the small critic's forward pass."""
         self.encoder = encoder
-        self.score_whole_batch = (
-            torch.device(device).type == "cuda" if score_whole_batch is None else score_whole_batch
-        )
         self.config = config
         self.learning_starts = learning_starts
         self.generator = generator
@@ -145,32 +140,13 @@ class WassersteinReward:
         self.expert_obs = torch.as_tensor(expert_obs, dtype=torch.float32, device=device)
         self.expert_next_obs = torch.as_tensor(expert_next_obs, dtype=torch.float32, device=device)
         self.updates = 0
-        self.phi_obs: Tensor | None = None
-        self.phi_next_obs: Tensor | None = None
-        # An encoder trained during RL (CURL) is re-applied at every scoring: no cache.
+        """Critic updates so far: the version of the critic that scores."""
+        # An encoder trained during RL (CURL) takes one auxiliary step per env step.
         self.online_encoder = encoder if isinstance(encoder, CURLEncoder) else None
         self.online_stats: list[dict[str, float]] = []
-        if cache_capacity and self.online_encoder is None:
-            self.phi_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
-            self.phi_next_obs = torch.zeros(cache_capacity, encoder.dim, device=device)
-            # each stored transition's reward and the critic version it was scored with
-            self.cached_reward = torch.zeros(cache_capacity, device=device)
-            self.scored_by = torch.full((cache_capacity,), -1, dtype=torch.long, device=device)
-
-    @property
-    def caches_embeddings(self) -> bool:
-        return self.phi_obs is not None
 
     def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
-        if self.caches_embeddings:
-            self.store_embeddings(index, *embed(self.encoder, torch.cat([obs, next_obs])))
-
-    def store_embeddings(self, index: int, phi_obs: Tensor, phi_next_obs: Tensor) -> None:
-        """Cache phi(s), phi(s') (each (d,)) of the transition at buffer position `index`."""
-        assert self.phi_obs is not None and self.phi_next_obs is not None
-        self.phi_obs[index] = phi_obs
-        self.phi_next_obs[index] = phi_next_obs
-        self.scored_by[index] = -1
+        pass  # scored from the states themselves: nothing kept per transition
 
     def _expert_pairs(self, count: int) -> tuple[Tensor, Tensor]:
         """`count` expert pairs: the set tiled to at least `count`, then drawn without
@@ -239,28 +215,11 @@ class WassersteinReward:
             )
 
     def batch_rewards(self, batch: Batch) -> Tensor:
-        """With the cache, only transitions not yet scored by the current critic are scored:
-        each at most once per critic update, whatever the buffer's size."""
-        if self.phi_obs is None or self.phi_next_obs is None or batch.index is None:
-            return self.pair_rewards(batch.obs, batch.next_obs)
-        index = batch.index
-        if self.score_whole_batch:
-            with torch.no_grad():
-                return pseudo_reward(self.critic, self.phi_obs[index], self.phi_next_obs[index])
-        stale = index[self.scored_by[index] != self.updates]
-        if len(stale):
-            with torch.no_grad():
-                self.cached_reward[stale] = pseudo_reward(
-                    self.critic, self.phi_obs[stale], self.phi_next_obs[stale]
-                )
-            self.scored_by[stale] = self.updates
-        return self.cached_reward[index]
+        return self.pair_rewards(batch.obs, batch.next_obs)
 
     def checkpoint(self, buffer: ReplayBuffer) -> dict[str, Any]:
         """Critic, optimizer, schedule, generator, the online encoder's stats since the last
-        critic update and its training state; with the cache, the stored transitions' rewards
-        and the critic versions that scored them. Not the embeddings (2 x 256 floats per
-        transition): `restore` recomputes them."""
+        critic update and its training state."""
         state: dict[str, Any] = {
             "critic": self.critic.state_dict(),
             "optimizer": self.optimizer.state_dict(),
@@ -268,27 +227,16 @@ class WassersteinReward:
             "generator": self.generator.get_state(),
             "online_stats": list(self.online_stats),
         }
-        if self.caches_embeddings:
-            state["cached_reward"] = self.cached_reward[: buffer.size].clone()
-            state["scored_by"] = self.scored_by[: buffer.size].clone()
         if self.online_encoder is not None:
             state["encoder"] = self.online_encoder.training_state()
         return state
 
     def restore(self, state: dict[str, Any], buffer: ReplayBuffer) -> None:
-        """`checkpoint`'s state; the embeddings of `buffer`'s transitions recomputed one
-        transition at a time, as `observe` first computed them, so that they are the same
-        numbers (a larger batch may round differently)."""
         self.critic.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = state["updates"]
         self.generator.set_state(state["generator"])
         self.online_stats = list(state["online_stats"])
-        if self.caches_embeddings:
-            for i in range(buffer.size):
-                self.observe(i, buffer.obs[i : i + 1], buffer.next_obs[i : i + 1])
-            self.cached_reward[: buffer.size] = state["cached_reward"]
-            self.scored_by[: buffer.size] = state["scored_by"]
         if self.online_encoder is not None:
             self.online_encoder.load_training_state(state["encoder"])
 
@@ -305,81 +253,3 @@ class WassersteinReward:
             "pseudo_reward": torch.sigmoid(-f).mean().item(),
             "pseudo_reward_raw": (-f).mean().item(),
         }
-
-
-class SeedRewards:
-    """The reward sources of the loop's K seeds (K = 1 for a plain run), one per seed, each
-    seeing only its own seed's transitions and scoring only its own seed's batch.
-
-    Where the K sources cache embeddings with one frozen encoder (LWAIL's seeds all embed with
-    the task's phi), the K new transitions of a step are embedded in one forward pass, not K.
-    Where they also score whole batches (on a GPU), the K batches are scored in one pass too,
-    through the K critics stacked (`StackedCritics`): a handful of kernels per step, not K
-    times as many. Both give the same numbers up to float rounding, at the host cost of one
-    seed.
-    """
-
-    def __init__(self, sources: Sequence[RewardSource]) -> None:
-        self.sources = list(sources)
-        self.shared_encoder = shared_encoder(self.sources)
-        # with a shared encoder every source is a caching WassersteinReward (`shared_encoder`)
-        self.caching = [s for s in self.sources if isinstance(s, WassersteinReward)]
-        self.score_together = (
-            self.shared_encoder is not None
-            and len(self.caching) > 1
-            and all(s.score_whole_batch for s in self.caching)
-            and StackedCritics.can_stack([s.critic for s in self.caching])
-        )
-        self.cached_phi_obs = [s.phi_obs for s in self.caching if s.phi_obs is not None]
-        self.cached_phi_next_obs = [
-            s.phi_next_obs for s in self.caching if s.phi_next_obs is not None
-        ]
-        # the K critics' weights stacked, rebuilt when one of them has updated since
-        self.stacked_critics: StackedCritics | None = None
-        self.stacked_versions: list[int] = []
-
-    def observe(self, index: int, obs: Tensor, next_obs: Tensor) -> None:
-        """Seed k's new transition, rows k of the (K, obs) `obs` and `next_obs`, was stored at
-        position `index` of its buffer."""
-        if self.shared_encoder is None:
-            for k, source in enumerate(self.sources):
-                source.observe(index, obs[k : k + 1], next_obs[k : k + 1])
-            return
-        count = len(self.caching)
-        phi = embed(self.shared_encoder, torch.cat([obs, next_obs]))
-        for k, source in enumerate(self.caching):
-            source.store_embeddings(index, phi[k], phi[count + k])
-
-    def batch_rewards(self, batch: Batch) -> Tensor:
-        """(K, B) rewards of a (K, B, ...) batch, row k scored by seed k's source."""
-        if self.score_together and batch.index is not None:
-            return self._score_together(batch.index)
-        return torch.stack([s.batch_rewards(batch.member(k)) for k, s in enumerate(self.sources)])
-
-    def _score_together(self, index: Tensor) -> Tensor:
-        """Seed k's current critic on its cached embeddings at row k of the (K, B) `index`."""
-        versions = [s.updates for s in self.caching]
-        if self.stacked_critics is None or versions != self.stacked_versions:
-            self.stacked_critics = StackedCritics([s.critic for s in self.caching])
-            self.stacked_versions = versions
-        phi_obs, phi_next_obs = (
-            torch.stack([cache.index_select(0, i) for cache, i in zip(caches, index, strict=True)])
-            for caches in (self.cached_phi_obs, self.cached_phi_next_obs)
-        )
-        return pseudo_reward(self.stacked_critics, phi_obs, phi_next_obs)
-
-
-def shared_encoder(sources: Sequence[RewardSource]) -> nn.Module | None:
-    """The frozen encoder all `sources` cache embeddings with, if it is one phi (one type, equal
-    weights: each seed loads the same file); else None."""
-    if not all(isinstance(s, WassersteinReward) and s.caches_embeddings for s in sources):
-        return None
-    encoders = [s.encoder for s in sources]  # type: ignore[attr-defined]
-    first = encoders[0].state_dict()
-    for encoder in encoders[1:]:
-        state = encoder.state_dict()
-        if type(encoder) is not type(encoders[0]) or state.keys() != first.keys():
-            return None
-        if not all(torch.equal(state[key], first[key]) for key in first):
-            return None
-    return encoders[0]

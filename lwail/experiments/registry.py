@@ -17,8 +17,8 @@ from __future__ import annotations
 import functools
 
 from lwail.errors import UserError, choose
+from lwail.experiments.plugins import entry_point_objects
 from lwail.methods import Method
-from lwail.plugins import entry_point_objects
 
 ENTRY_POINT_GROUP = "lwail.methods"
 

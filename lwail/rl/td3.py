@@ -16,10 +16,10 @@ from typing import Any, Literal
 import torch
 from torch import Tensor, nn
 
-from lwail import backprop
 from lwail.errors import UserError, first_line
+from lwail.fast import backprop
 from lwail.io import write_with
-from lwail.nets import mlp
+from lwail.rl.nets import mlp
 
 ACTOR_KIND = "lwail-td3-actor"
 STATE_MODULES = (
@@ -148,11 +148,12 @@ def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable
 
 class TD3Update:
     """TD3's update of a learner whose networks are `layers`: `TD3`, or K seeds stacked
-    (`lwail.stacked.StackedTD3`), whose batches are (K, B, ...) and whose losses are (K,).
+    (`lwail.fast.stacked.StackedTD3`), whose batches are (K, B, ...) and whose losses are (K,).
 
-    The gradients are written out (`critic_gradients`, `actor_gradients`, `lwail.backprop`),
-    or, with `hand_gradients=False`, autograd's of `critic_loss` and `actor_loss`; either is
-    bound once, under torch.compile (`compile_mode`) or as it is."""
+    The losses (`critic_loss`, `actor_loss`) define the update and autograd takes their
+    gradients; with `hand_gradients` the gradients are written out instead (`critic_gradients`,
+    `actor_gradients`, `lwail.fast.backprop`: 1.2x on CPU, bench/kernels.py). Either is bound
+    once, under torch.compile (`compile_mode`) or as it is."""
 
     config: TD3Config
     updates: int
@@ -160,7 +161,7 @@ class TD3Update:
     critic_optimizer: torch.optim.Optimizer
     actor_optimizer: torch.optim.Optimizer
     layers: dict[str, backprop.Layers]
-    """The networks as `lwail.backprop` layers, set once by the learner: "actor", "q1", "q2",
+    """The networks as `lwail.fast.backprop` layers, set once by the learner: "actor", "q1", "q2",
     and their targets "actor_target", "q1_target", "q2_target"."""
 
     def policy(self, net: str, obs: Tensor) -> Tensor:
@@ -204,13 +205,13 @@ class TD3Update:
         return -self.q("q1", torch.cat([obs, self.policy("actor", obs)], -1)).mean(-1)
 
     def critic_gradients(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
-        """`critic_loss`, its gradients written out (`lwail.backprop`)."""
+        """`critic_loss`, its gradients written out (`lwail.fast.backprop`)."""
         x = torch.cat([batch.obs, batch.actions], -1)
         target = self.target(batch, noise)
         return backprop.critic_gradients(self.layers["q1"], self.layers["q2"], x, target)
 
     def actor_gradients(self, obs: Tensor) -> Tensor:
-        """`actor_loss`, the actor's gradients written out (`lwail.backprop`)."""
+        """`actor_loss`, the actor's gradients written out (`lwail.fast.backprop`)."""
         return backprop.actor_gradients(
             self.layers["actor"], self.layers["q1"], obs, self.max_action
         )
@@ -289,12 +290,13 @@ class TD3(TD3Update):
         generator: torch.Generator | None = None,
         fused: bool = True,
         compile_mode: CompileMode | None = None,
-        hand_gradients: bool = True,
+        hand_gradients: bool = False,
     ) -> None:
-        """`fused`: Adam's fused kernel (one pass over all parameters). `hand_gradients`: the
-        gradients of `lwail.backprop` rather than autograd's. `compile_mode`: compute them under
-        torch.compile. Tests show each matches the plain per-op autograd path to float
-        tolerance."""
+        """`fused`: Adam's fused kernel (one pass over all parameters). `compile_mode`: compute
+        the gradients under torch.compile. `hand_gradients`: the gradients written out
+        (`lwail.fast.backprop`, the fast loop's) rather than autograd's of `critic_loss` and
+        `actor_loss`, which define them. Tests show each matches the plain per-op autograd path
+        to float tolerance."""
         self.config = config
         self.generator = generator
         self.actor = Actor(obs_dim, act_dim, max_action, config.hidden).to(device)

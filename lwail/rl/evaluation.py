@@ -14,6 +14,7 @@ from torch import Tensor
 
 from lwail.config import RunConfig
 from lwail.progress import Progress
+from lwail.rl.rewards import RewardSource
 from lwail.runs import Run, check_finite
 from lwail.tasks import Task
 
@@ -120,3 +121,8 @@ class Evaluations:
             final_normalized_score=stats["normalized_score"],
             steps=step,
         )
+
+
+def scorer_on(reward: RewardSource, device: torch.device) -> PairScorer:
+    """The reward's evaluation stats of the (host) evaluation pairs, computed on `device`."""
+    return lambda obs, next_obs: reward.evaluation_stats(obs.to(device), next_obs.to(device))

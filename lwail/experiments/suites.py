@@ -286,7 +286,7 @@ def plan(
     A row whose method is not registered (yet) is an error naming it, unless the slice
     (`methods`, `rows`) leaves that row out."""
     from lwail.config import SCALES, validate
-    from lwail.registry import all_methods
+    from lwail.experiments.registry import all_methods
 
     scale = scale or suite.scale
     if scale not in SCALES:

@@ -6,14 +6,15 @@ Training pushes f low on expert pairs and high on the agent's, so the reward is 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import torch
 from torch import Tensor, nn
 
-from lwail import backprop
-from lwail.nets import mlp
+from lwail.rl.nets import mlp
+
+if TYPE_CHECKING:
+    from lwail.fast.stacked import StackedCritics
 
 InputForm = Literal["concat", "difference"]
 
@@ -47,41 +48,6 @@ def pair_input(phi_s: Tensor, phi_next: Tensor, input_form: InputForm) -> Tensor
     """The critic's input from embedded pairs: (..., B, d), (..., B, d) -> (..., B, 2d)."""
     second = phi_next - phi_s if input_form == "difference" else phi_next
     return torch.cat([phi_s, second], dim=-1)
-
-
-class StackedCritics:
-    """K critics of one shape as one: row k of (K, B, 2d) inputs goes through critic k, with
-    one batched matmul per layer (`lwail.backprop`) instead of K small ones.
-
-    A snapshot of the K critics' weights, for scoring without gradients: rebuild it after any
-    of them is updated. Row k is critic k's f up to the float rounding of batched matmuls.
-    """
-
-    def __init__(self, critics: Sequence[Critic]) -> None:
-        self.input_form = critics[0].input_form
-        per_critic = [backprop.linear_layers(c.net) for c in critics]
-        self.layers = [
-            (
-                torch.stack([w.detach() for w, _ in layer]),
-                torch.stack([b.detach() for _, b in layer]),
-            )
-            for layer in zip(*per_critic, strict=True)
-        ]
-
-    @staticmethod
-    def can_stack(critics: Sequence[Critic]) -> bool:
-        """The critics share an input form and their layers' shapes."""
-        shapes = [(c.input_form, [p.shape for p in c.parameters()]) for c in critics]
-        return all(shape == shapes[0] for shape in shapes)
-
-    def pair_input(self, phi_s: Tensor, phi_next: Tensor) -> Tensor:
-        """(K, B, d), (K, B, d) -> (K, B, 2d)."""
-        return pair_input(phi_s, phi_next, self.input_form)
-
-    def __call__(self, x: Tensor) -> Tensor:
-        """(K, B, 2d) -> (K, B)."""
-        with torch.no_grad():
-            return backprop.forward(self.layers, x)[0].squeeze(-1)
 
 
 def gradient_penalty(

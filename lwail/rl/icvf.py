@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from lwail.errors import UserError, first_line
 from lwail.io import write_with
-from lwail.nets import mlp
+from lwail.rl.nets import mlp
 
 ENCODER_KIND = "lwail-icvf-phi"
 
