@@ -104,7 +104,7 @@ from baselines.common import (
     restore_ppo,
 )
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
-from lwail.data.demos import expert_dataset_id, select_trajectories
+from lwail.data.demonstrations import expert_dataset_id, select_trajectories
 from lwail.data.store import load_episodes
 from lwail.errors import UserError
 from lwail.experiments.checkpoint import load_checkpoint, save_checkpoint

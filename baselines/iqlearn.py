@@ -43,7 +43,7 @@ from torch import Tensor, nn
 
 from baselines.common import draw_indices
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
-from lwail.data.demos import demonstrations_for
+from lwail.data.demonstrations import demonstrations_for
 from lwail.errors import UserError
 from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.methods import Method

@@ -70,7 +70,7 @@ import torch
 from baselines.common import draw_indices
 from baselines.sac import SAC
 from lwail.config import OffPolicyConfig, RunConfig, to_dict
-from lwail.data.demos import Demonstrations, demonstrations_for
+from lwail.data.demonstrations import Demonstrations, demonstrations_for
 from lwail.errors import UserError
 from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.fast.loop import train_off_policy

@@ -76,7 +76,7 @@ from baselines.common import (
     save_ppo_checkpoint,
 )
 from lwail.config import EncoderConfig, RunConfig
-from lwail.data.demos import Demonstrations, demonstrations_for
+from lwail.data.demonstrations import Demonstrations, demonstrations_for
 from lwail.errors import UserError
 from lwail.methods import Method
 from lwail.progress import Progress

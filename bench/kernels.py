@@ -37,8 +37,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from lwail.config import CriticConfig  # noqa: E402
-from lwail.fast.buffers import SeedBuffers  # noqa: E402
 from lwail.fast.scoring import CachedRewards, SeedRewards  # noqa: E402
+from lwail.fast.seed_buffers import SeedBuffers  # noqa: E402
 from lwail.fast.stacked import StackedTD3  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
 from lwail.rl.critic import Critic, critic_loss, gradient_penalty  # noqa: E402

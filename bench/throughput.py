@@ -241,7 +241,7 @@ def synchronize(device: str) -> None:
 def icvf_rates(steps: int, device: str = "cpu") -> dict[str, float]:
     """ICVF gradient steps per second: `train_icvf` as `lwail icvf train` runs it, and the same
     update on one fixed batch (no sampling), each after 20 warm-up steps."""
-    from lwail.data.demos import transitions
+    from lwail.data.demonstrations import transitions
     from lwail.data.random import collect_random
     from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig, train_icvf
 

@@ -1,7 +1,7 @@
 """LWAIL, Algorithm 1 of the paper, top to bottom (docs/algorithm.md says where each line and
 hyperparameter comes from).
 
-    1. expert pairs (s, s') from one demonstration      `lwail.data.demos`
+    1. expert pairs (s, s') from one demonstration      `lwail.data.demonstrations`
     2. a frozen phi: ICVF, pretrained on random data     `lwail.rl.icvf`, `lwail.rl.encoders`
     3. a critic f on (phi(s), phi(s')), its loss and GP  `lwail.rl.critic`
     4. f's schedule and the pseudo-reward                `WassersteinReward` (`lwail.rl.rewards`)
@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from lwail.config import LWAILConfig
-from lwail.data.demos import demonstrations_for
+from lwail.data.demonstrations import demonstrations_for
 from lwail.fast.loop import train_off_policy
 from lwail.fast.scoring import CachedRewards
 from lwail.methods import Method

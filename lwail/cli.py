@@ -363,10 +363,10 @@ def build_parser() -> argparse.ArgumentParser:
     icvf_train.add_argument("--force", action="store_true", help="replace an existing phi file")
     icvf_train.set_defaults(func=cmd_icvf_train)
 
-    from lwail.data.cli import register as register_data
+    from lwail.data.data_cli import register as register_data
 
     register_data(commands)
-    from lwail.report.cli import register as register_report
+    from lwail.report.report_cli import register as register_report
 
     register_report(commands)
     from lwail.experiments.suite_cli import register as register_suite

@@ -52,7 +52,7 @@ def recorded_config(config: RunConfig) -> dict[str, Any]:
     score (`expert_dataset_id`, `expert_return`, `expert_score`: the run's ceiling); for a run on
     an ICVF phi, the file and how it was made (`encoder_path`, `encoder_steps`,
     `encoder_dataset`)."""
-    from lwail.data.demos import expert_provenance
+    from lwail.data.demonstrations import expert_provenance
     from lwail.rl.encoders import encoder_provenance
     from lwail.tasks import get_task
 

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from lwail.cli import main
-from lwail.data.demos import transitions
+from lwail.data.demonstrations import transitions
 from lwail.data.store import Episode
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lwail.fast.buffers import SeedBuffers
+from lwail.fast.seed_buffers import SeedBuffers
 from lwail.rl.buffer import ReplayBuffer
 
 

@@ -31,7 +31,7 @@ import lwail.fast.loop
 from baselines.common import make_venv
 from baselines.wdail import CriticOnRollout, state_features
 from lwail.config import OffPolicyConfig, has_field, scaled
-from lwail.data.demos import expert_demonstrations
+from lwail.data.demonstrations import expert_demonstrations
 from lwail.errors import RunFailed, UserError
 from lwail.experiments.checkpoint import env_state, restore_env
 from lwail.experiments.registry import get_method

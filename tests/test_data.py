@@ -12,8 +12,13 @@ import pytest
 from helpers import d4rl_arrays
 
 from lwail.data import store
-from lwail.data.cli import register
-from lwail.data.demos import make_demonstrations, select_trajectories, subsample, transitions
+from lwail.data.data_cli import register
+from lwail.data.demonstrations import (
+    make_demonstrations,
+    select_trajectories,
+    subsample,
+    transitions,
+)
 from lwail.data.experts import record_expert
 from lwail.data.importers import import_file
 from lwail.data.policies import load_policy

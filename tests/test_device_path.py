@@ -20,9 +20,9 @@ import pytest
 import torch
 
 from lwail.config import CriticConfig
-from lwail.fast.buffers import SeedBuffers
 from lwail.fast.loop import Agents, SingleAgent
 from lwail.fast.scoring import CachedRewards, SeedRewards
+from lwail.fast.seed_buffers import SeedBuffers
 from lwail.fast.stacked import StackedTD3
 from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig, Phi
 from lwail.rl.rewards import WassersteinReward

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 import torch
 
-from lwail.data.demos import transitions
+from lwail.data.demonstrations import transitions
 from lwail.data.random import collect_random
 from lwail.experiments.registry import get_method
 from lwail.rl.contrastive import CURLConfig, CURLEncoder, PWDICEConfig, pwdice_loss, train_pwdice

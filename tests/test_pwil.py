@@ -22,7 +22,7 @@ from baselines.pwil import (
     PWILTD3Config,
     make_rewarder,
 )
-from lwail.data.demos import Demonstrations
+from lwail.data.demonstrations import Demonstrations
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.rewards import TRUE_REWARD
 from lwail.tasks import get_task

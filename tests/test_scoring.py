@@ -11,8 +11,8 @@ import torch
 from torch import Tensor
 
 from lwail.config import CriticConfig
-from lwail.fast.buffers import SeedBuffers
 from lwail.fast.scoring import CachedRewards, SeedRewards
+from lwail.fast.seed_buffers import SeedBuffers
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.critic import Critic
 from lwail.rl.encoders import Identity

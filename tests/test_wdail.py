@@ -23,7 +23,7 @@ from baselines.wdail import (
     wdail_critic_loss,
     wdail_reward,
 )
-from lwail.data.demos import expert_demonstrations
+from lwail.data.demonstrations import expert_demonstrations
 from lwail.experiments.registry import get_method
 from lwail.methods import run_method
 from lwail.rl.buffer import ReplayBuffer

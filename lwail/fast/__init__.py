@@ -5,10 +5,10 @@ the same numbers up to float rounding (tests/test_lwail.py holds the two to one 
   checkpoints; every TD3-based method runs on it.
 - `scoring`: phi(s), phi(s') cached by buffer position and each transition's reward with the
   critic version that scored it, so a replay batch re-scores only what the critic has not seen.
-- `buffers`: the K seeds' replay buffers as one tensor.
+- `seed_buffers`: the K seeds' replay buffers as one tensor.
 - `stacked`: K seeds' TD3 and critics as stacked networks, one batched matmul per layer.
-- `backprop`: TD3's gradients written out, which the loop opts into (1.2x autograd's compiled
-  update on this project's CPU; `bench/kernels.py`).
+- `backprop`: TD3's gradients written out, which the loop opts into: faster than autograd's
+  update, eager and compiled (bench/README.md, "Current numbers").
 - `profiling`: the loop's stopwatch, for the benchmarks.
 
 bench/README.md has what each piece buys and how it is measured.

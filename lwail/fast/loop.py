@@ -7,7 +7,7 @@ ends are not terminals: TD3 bootstraps through them. Evaluations at step 0 and e
 
 The loop runs K seeds in lockstep: K = 1 for a plain run (`train_off_policy`), or several in
 one process (`train_off_policy_seeds`, `lwail train --seeds`), each with its own env, noise,
-buffer, reward source and run folder: their buffers one tensor (`lwail.fast.buffers`), their
+buffer, reward source and run folder: their buffers one tensor (`lwail.fast.seed_buffers`), their
 TD3 updates stacked into one (`lwail.fast.stacked`). Its TD3 takes the hand-written gradients
 (`lwail.fast.backprop`).
 
@@ -28,9 +28,9 @@ import torch
 
 from lwail.config import OffPolicyConfig
 from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
-from lwail.fast.buffers import SeedBuffers
 from lwail.fast.profiling import Stopwatch
 from lwail.fast.scoring import SeedRewards
+from lwail.fast.seed_buffers import SeedBuffers
 from lwail.fast.stacked import StackedTD3
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer, to_device

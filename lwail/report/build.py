@@ -1,6 +1,6 @@
 """`build_report`: run folders -> the tidy frame (`frame`) -> the paper's cells (`cells`) ->
 the tables and verdicts (`tables`, `verdicts`) -> the document's sections (`sections`) ->
-REPORT.md, REPORT.pdf (`document`, `typeset`), figures/ and the scores as CSV (`data`).
+REPORT.md, REPORT.pdf (`document`, `typeset`), figures/ and the scores as CSV (`export`).
 
 Everything is read from the frame `load_results` returns; nothing opens a run file but it and
 the heat map's critic.pt (`lwail.report.heatmap`).
@@ -19,8 +19,8 @@ from lwail.paths import PROJECT_ROOT
 from lwail.report import sections as make
 from lwail.report.cells import FIGURES, cell_matches, one_per_seed, with_settings
 from lwail.report.context import Context, load_context
-from lwail.report.data import write_data
 from lwail.report.document import Document, Section, Text, write_figures, write_markdown
+from lwail.report.export import write_data
 from lwail.report.frame import NO_SUITE, counted, final_scores, load_results, skipped
 from lwail.report.paper import PaperTable, paper_tables
 from lwail.report.tables import TableView, cells_frame, table_views
@@ -50,7 +50,7 @@ def build_report(
     results: Path, out: Path, suite: str | None = None, context: Path | None = None
 ) -> Built:
     """Read `results`, write out/REPORT.md, out/REPORT.pdf, out/figures/*.png|pdf and the
-    scores as CSV (`lwail.report.data`). `suite`: a paper table or figure (table4 ... table10,
+    scores as CSV (`lwail.report.export`). `suite`: a paper table or figure (table4 ... table10,
     figure8, figure9) shows only it, from every run; another suite the runs name keeps only
     its runs. `context`: a results folder whose longer runs of the same methods and tasks are
     drawn behind the curves of the runs' own grids (`lwail.report.context`)."""

@@ -97,7 +97,7 @@ def expert_path(config: dict[str, Any]) -> ExpertPath | str:
     """The run's expert trajectories (its `expert_dataset_id`, else `expert_dataset`, chosen as
     the run chose them), or why they cannot be drawn. Only a dataset already on this machine is
     read: the report downloads nothing."""
-    from lwail.data.demos import select_trajectories
+    from lwail.data.demonstrations import select_trajectories
     from lwail.data.store import load_episodes, local_dataset_ids
     from lwail.tasks import get_task
 

@@ -16,8 +16,8 @@ from lwail.paths import PROJECT_ROOT
 from lwail.report import provenance
 from lwail.report.cells import FIGURES, paper_grids
 from lwail.report.context import Context, after_budget, longer_runs
-from lwail.report.data import DATA_FILES
 from lwail.report.document import Block, Plot, Section, Table, Text
+from lwail.report.export import DATA_FILES
 from lwail.report.figures import learning_curves, pseudo_reward_figure, reward_heatmap
 from lwail.report.frame import FINAL_EVALS, NO_SUITE, counted, skipped
 from lwail.report.heatmap import CRITIC_FILE, ExpertPath, critic_reward, expert_path, maze_of

@@ -113,7 +113,7 @@ def train_task_encoder(
     seed: int = 0,
 ) -> Phi:
     """Train ICVF on the task's random dataset (made if missing), save phi at `path`."""
-    from lwail.data.demos import transitions
+    from lwail.data.demonstrations import transitions
     from lwail.data.random import random_dataset
     from lwail.data.store import load_episodes
 
@@ -181,7 +181,7 @@ def encoder_for(config: EncoderConfig, task: Task) -> nn.Module:
 
 def pwdice_encoder(task: Task, config: EncoderConfig, device: str) -> nn.Module:
     """PW-DICE's encoder for the task: cached, else pretrained now on its random dataset."""
-    from lwail.data.demos import transitions
+    from lwail.data.demonstrations import transitions
     from lwail.data.random import random_dataset
     from lwail.data.store import load_episodes
 

@@ -152,7 +152,7 @@ class TD3Update:
 
     The losses (`critic_loss`, `actor_loss`) define the update and autograd takes their
     gradients; with `hand_gradients` the gradients are written out instead (`critic_gradients`,
-    `actor_gradients`, `lwail.fast.backprop`: 1.2x on CPU, bench/kernels.py). Either is bound
+    `actor_gradients`, `lwail.fast.backprop`: faster on CPU, bench/README.md). Either is bound
     once, under torch.compile (`compile_mode`) or as it is."""
 
     config: TD3Config
