@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from lwail.fast import backprop
-from lwail.rl.nets import mlp
+from lwail.rl.nets import forward, linear_layers, mlp
 
 
 def random_layers(
@@ -42,7 +42,7 @@ def test_backward_gives_autograd_gradients(stack: tuple[int, ...]):
     (out * weight_on_output).sum().backward()
 
     with torch.no_grad():
-        hand_out, inputs = backprop.forward(hand, x)
+        hand_out, inputs = forward(hand, x)
         grad_x = backprop.backward(hand, inputs, weight_on_output, weights=True, to_input=True)
     torch.testing.assert_close(hand_out, out.detach())
     assert grad_x is not None and x_plain.grad is not None
@@ -57,7 +57,7 @@ def test_backward_gives_autograd_gradients(stack: tuple[int, ...]):
 def test_without_weights_no_gradient_is_stored():
     layers = random_layers((), [4, 8, 1], 0)
     with torch.no_grad():
-        out, inputs = backprop.forward(layers, torch.randn(6, 4))
+        out, inputs = forward(layers, torch.randn(6, 4))
         grad_x = backprop.backward(
             layers, inputs, torch.ones_like(out), weights=False, to_input=True
         )
@@ -66,8 +66,8 @@ def test_without_weights_no_gradient_is_stored():
 
 
 def test_only_linear_relu_nets_are_taken():
-    assert len(backprop.linear_layers(mlp(4, (8, 8), 1))) == 3
+    assert len(linear_layers(mlp(4, (8, 8), 1))) == 3
     with pytest.raises(TypeError, match="Linear-ReLU"):
-        backprop.linear_layers(mlp(4, (8, 8), 1, nn.GELU))
+        linear_layers(mlp(4, (8, 8), 1, nn.GELU))
     with pytest.raises(TypeError, match="Linear-ReLU"):
-        backprop.linear_layers(mlp(4, (8,), None, activate_final=True))
+        linear_layers(mlp(4, (8,), None, activate_final=True))

@@ -8,10 +8,9 @@ autograd's), with less around them: the update is 1.09x autograd's (`bench/kerne
 "TD3 update" line). Being tensor code without autograd, each gradient function compiles to one
 graph (`compile_mode`): on a GPU, one CUDA-graph replay.
 
-A network is its `Layers`: (weight, bias) pairs as `nn.Linear` holds them, (out, in) and (out,),
-or stacked over K seeds (`lwail.fast.stacked`), (K, out, in) and (K, out), with ReLU between layers.
-Every function takes either form; the batch is the second-to-last dim, so a loss is 0-d, or
-(K,) for stacked seeds.
+A network is its `Layers` (`lwail.rl.nets`): (weight, bias) pairs, plain or stacked over K
+seeds, with ReLU between layers, run by `forward`. Every function takes either form; the batch
+is the second-to-last dim, so a loss is 0-d, or (K,) for stacked seeds.
 """
 
 from __future__ import annotations
@@ -19,42 +18,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
-Layers = Sequence[tuple[Tensor, Tensor]]
-
-
-def linear_layers(net: nn.Sequential) -> list[tuple[Tensor, Tensor]]:
-    """The (weight, bias) pairs of a Linear-ReLU-...-Linear net; any other structure is refused,
-    since `backward` knows only ReLU."""
-    modules = list(net)
-    linears, activations = modules[::2], modules[1::2]
-    if (
-        len(modules) % 2 == 0
-        or not all(isinstance(m, nn.Linear) for m in linears)
-        or not all(isinstance(m, nn.ReLU) for m in activations)
-    ):
-        raise TypeError(f"hand-written gradients need a Linear-ReLU-...-Linear net, not {net}")
-    return [(m.weight, m.bias) for m in linears]
-
-
-def affine(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
-    """x W^T + b, one fused matmul: (B, in) -> (B, out), or (K, B, in) -> (K, B, out)."""
-    if x.dim() == 2:
-        return torch.addmm(bias, x, weight.t())
-    return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
-
-
-def forward(layers: Layers, x: Tensor) -> tuple[Tensor, list[Tensor]]:
-    """The net's output, and each layer's input (what `backward` needs)."""
-    inputs = []
-    last = len(layers) - 1
-    for i, (weight, bias) in enumerate(layers):
-        inputs.append(x)
-        x = affine(x, weight, bias)
-        if i < last:
-            x = torch.relu_(x)  # a layer's backward needs its input, not its output
-    return x, inputs
+from lwail.rl.nets import Layers, forward
 
 
 def backward(

@@ -23,8 +23,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from lwail.fast import backprop
 from lwail.rl.critic import Critic, pair_input
+from lwail.rl.nets import forward, linear_layers
 from lwail.rl.td3 import TD3, Actor, Batch, TD3Config, TD3Update
 
 
@@ -44,7 +44,7 @@ class StackedMLP(nn.Module):
         )
 
     def layers(self) -> list[tuple[Tensor, Tensor]]:
-        """The (K, out, in) weights and (K, out) biases, layer by layer (`lwail.fast.backprop`)."""
+        """The (K, out, in) weights and (K, out) biases, layer by layer (`lwail.rl.nets.Layers`)."""
         return list(zip(self.weights, self.biases, strict=True))
 
     def member(self, k: int, x: Tensor) -> Tensor:
@@ -132,7 +132,7 @@ class StackedTD3(TD3Update):
 
 class StackedCritics:
     """K critics of one shape as one: row k of (K, B, 2d) inputs goes through critic k, with
-    one batched matmul per layer (`lwail.fast.backprop`) instead of K small ones.
+    one batched matmul per layer (`lwail.rl.nets.forward`) instead of K small ones.
 
     A snapshot of the K critics' weights, for scoring without gradients: rebuild it after any
     of them is updated. Row k is critic k's f up to the float rounding of batched matmuls.
@@ -140,7 +140,7 @@ class StackedCritics:
 
     def __init__(self, critics: Sequence[Critic]) -> None:
         self.input_form = critics[0].input_form
-        per_critic = [backprop.linear_layers(c.net) for c in critics]
+        per_critic = [linear_layers(c.net) for c in critics]
         self.layers = [
             (
                 torch.stack([w.detach() for w, _ in layer]),
@@ -162,4 +162,4 @@ class StackedCritics:
     def __call__(self, x: Tensor) -> Tensor:
         """(K, B, 2d) -> (K, B)."""
         with torch.no_grad():
-            return backprop.forward(self.layers, x)[0].squeeze(-1)
+            return forward(self.layers, x)[0].squeeze(-1)

@@ -19,7 +19,7 @@ from torch import Tensor, nn
 from lwail.errors import UserError, first_line
 from lwail.fast import backprop
 from lwail.io import write_with
-from lwail.rl.nets import mlp
+from lwail.rl.nets import Layers, forward, linear_layers, mlp
 
 ACTOR_KIND = "lwail-td3-actor"
 STATE_MODULES = (
@@ -160,17 +160,17 @@ class TD3Update:
     max_action: float
     critic_optimizer: torch.optim.Optimizer
     actor_optimizer: torch.optim.Optimizer
-    layers: dict[str, backprop.Layers]
-    """The networks as `lwail.fast.backprop` layers, set once by the learner: "actor", "q1", "q2",
+    layers: dict[str, Layers]
+    """The networks as layers (`lwail.rl.nets`), set once by the learner: "actor", "q1", "q2",
     and their targets "actor_target", "q1_target", "q2_target"."""
 
     def policy(self, net: str, obs: Tensor) -> Tensor:
         """max_action tanh(net(obs)): the actor's (or its target's) action."""
-        return self.max_action * torch.tanh(backprop.forward(self.layers[net], obs)[0])
+        return self.max_action * torch.tanh(forward(self.layers[net], obs)[0])
 
     def q(self, net: str, x: Tensor) -> Tensor:
         """A critic's (or its target's) values of (..., B, obs + act) inputs, (..., B)."""
-        return backprop.forward(self.layers[net], x)[0].squeeze(-1)
+        return forward(self.layers[net], x)[0].squeeze(-1)
 
     def target(self, batch: Batch, noise: Tensor) -> Tensor:
         """r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))), eps ~ N(0, sigma).
@@ -308,7 +308,7 @@ class TD3(TD3Update):
         self.updates = 0
         self.max_action = max_action
         self.layers = {
-            name: backprop.linear_layers(net)
+            name: linear_layers(net)
             for name, net in (
                 ("actor", self.actor.net),
                 ("q1", self.critic.q1),
