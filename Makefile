@@ -46,7 +46,7 @@ demo: $(VENV)
 	.venv/bin/lwail demo
 
 test: $(VENV) lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 
 lint: $(VENV)
 	.venv/bin/ruff check .
