@@ -23,7 +23,7 @@ expert_zip() {
     hopper) echo "$EXPERTS/tqc-Hopper-v3.zip" ;;
     halfcheetah) echo "$EXPERTS/tqc-HalfCheetah-v3.zip" ;;
     walker2d) echo "$EXPERTS/tqc-Walker2d-v3.zip" ;;
-    ant) echo "$EXPERTS/trpo-Ant-v3.zip" ;;
+    ant | ant-no-contacts) echo "$EXPERTS/trpo-Ant-v3.zip" ;;
     *) echo "bench/evidence.sh: no expert policy for task $1" >&2; exit 2 ;;
   esac
 }

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-TASKS = ("hopper", "halfcheetah", "walker2d", "ant")
+TASKS = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts", "ant")
 LOGS = (ROOT / "results" / "quick" / "evidence" / "logs",)
 
 

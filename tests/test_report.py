@@ -38,7 +38,9 @@ LWAIL_HOPPER = (100.0, 110.0, 120.0)
 """Final scores of LWAIL on hopper, seeds 0-2: mean 110, sample std 10."""
 MAZE10 = paper_grids()["table10"].tasks[-1]
 """Table 10's Maze2D column, as its suite names the task."""
-TD3 = {"hopper": 90.0, "halfcheetah": 70.0, "walker2d": 80.0, "ant": 60.0, MAZE10: 100.0}
+ANT = paper_grids()["table4"].tasks[3]
+"""The Ant column's task, as the suites name it (27 dims: docs/algorithm.md)."""
+TD3 = {"hopper": 90.0, "halfcheetah": 70.0, "walker2d": 80.0, ANT: 60.0, MAZE10: 100.0}
 BUDGETS = {"quick": 200_000, "paper": 1_000_000}
 QUICK = Budget("quick", BUDGETS["quick"])
 PAPER = Budget("paper", BUDGETS["paper"])
@@ -243,17 +245,19 @@ def test_options_tell_rows_apart_and_settings_name_them(tmp_path: Path) -> None:
     subsampled = dict(paper_grids()["table6"].row("LWAIL_subsample").options)
     write_run(tmp_path, None, "five", "lwail", "hopper", 0, 1.0, num_trajectories=5)
     write_run(tmp_path, None, "all", "lwail", "hopper", 0, 1.0, num_trajectories=None)
-    write_run(tmp_path, None, "sub", "lwail", "ant", 0, 1.0, **subsampled)
-    write_run(tmp_path, None, "wdail", "wdail", "ant", 1, 1.0, **subsampled)
-    write_run(tmp_path, None, "part", "lwail", "ant", 2, 1.0, subsample=10)
+    write_run(tmp_path, None, "sub", "lwail", ANT, 0, 1.0, **subsampled)
+    write_run(tmp_path, None, "wdail", "wdail", ANT, 1, 1.0, **subsampled)
+    write_run(tmp_path, None, "part", "lwail", ANT, 2, 1.0, subsample=10)
+    write_run(tmp_path, None, "contacts", "lwail", "ant", 3, 1.0, **subsampled)
     filled = filled_cells(tmp_path)
     assert cells_of(filled, "plain/five/hopper/seed0") == {("table4", "5 trajectories", "hopper")}
     assert cells_of(filled, "plain/all/hopper/seed0") == {
         ("table4", "All expert dataset", "hopper")
     }
-    assert cells_of(filled, "plain/sub/ant/seed0") == {("table6", "LWAIL_subsample", "ant")}
-    assert cells_of(filled, "plain/wdail/ant/seed1") == {("table6", "WDAIL_subsample", "ant")}
-    assert not cells_of(filled, "plain/part/ant/seed2")  # every option of the row must agree
+    assert cells_of(filled, f"plain/sub/{ANT}/seed0") == {("table6", "LWAIL_subsample", "ant")}
+    assert cells_of(filled, f"plain/wdail/{ANT}/seed1") == {("table6", "WDAIL_subsample", "ant")}
+    assert not cells_of(filled, f"plain/part/{ANT}/seed2")  # every option of the row must agree
+    assert not cells_of(filled, "plain/contacts/ant/seed3")  # Ant's 105 dims fill no cell
     # LWAIL on raw states is Table 5's No Embedding row; on a saved ICVF file, LWAIL's
     write_run(tmp_path, None, "raw", "lwail", "walker2d", 0, 1.0, encoder="none")
     write_run(tmp_path, None, "file", "lwail", "walker2d", 1, 1.0, encoder="phi/icvf.pt")
@@ -262,7 +266,7 @@ def test_options_tell_rows_apart_and_settings_name_them(tmp_path: Path) -> None:
     assert ("table5", "LWAIL", "walker2d") in cells_of(filled, "plain/file/walker2d/seed1")
     settings = with_settings(final_scores(load_results(tmp_path))).set_index("run")["setting"]
     assert settings["plain/five/hopper/seed0"] == "lwail (num_trajectories=5)"
-    assert settings["plain/part/ant/seed2"] == "lwail (subsample=10)"
+    assert settings[f"plain/part/{ANT}/seed2"] == "lwail (subsample=10)"
 
 
 def test_a_cell_takes_one_run_per_seed_and_a_copy_yields(tmp_path: Path) -> None:

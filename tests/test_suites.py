@@ -14,7 +14,7 @@ from lwail.experiments.suites import load_suite, plan, slugify, suite_names
 from lwail.paths import PROJECT_ROOT
 from lwail.report.frame import task_column
 
-MUJOCO = ("hopper", "halfcheetah", "walker2d", "ant")
+MUJOCO = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts")
 # The appendix's tables and figures: columns (as tasks) and row names, as printed.
 APPENDIX = {
     "table4": (MUJOCO, ["1 trajectory", "5 trajectories", "All expert dataset"]),
@@ -91,21 +91,23 @@ def test_every_implemented_row_plans_a_valid_config(name, tmp_path):
 
 def test_the_grid_is_rows_by_tasks_by_seeds_in_their_own_folders(tmp_path):
     suite = load_suite("table4")
-    trials = plan(suite, scale="quick", seeds=(0, 3), tasks=["ant"], storage=tmp_path)
+    trials = plan(suite, scale="quick", seeds=(0, 3), tasks=["ant-no-contacts"], storage=tmp_path)
     assert [t.id for t in trials] == [
-        "table4/quick/1-trajectory/ant/seed0",
-        "table4/quick/1-trajectory/ant/seed3",
-        "table4/quick/5-trajectories/ant/seed0",
-        "table4/quick/5-trajectories/ant/seed3",
-        "table4/quick/all-expert-dataset/ant/seed0",
-        "table4/quick/all-expert-dataset/ant/seed3",
+        "table4/quick/1-trajectory/ant-no-contacts/seed0",
+        "table4/quick/1-trajectory/ant-no-contacts/seed3",
+        "table4/quick/5-trajectories/ant-no-contacts/seed0",
+        "table4/quick/5-trajectories/ant-no-contacts/seed3",
+        "table4/quick/all-expert-dataset/ant-no-contacts/seed0",
+        "table4/quick/all-expert-dataset/ant-no-contacts/seed3",
     ]
-    assert trials[2].out == tmp_path / "table4/quick/5-trajectories/ant/seed0"
+    assert trials[2].out == tmp_path / "table4/quick/5-trajectories/ant-no-contacts/seed0"
     assert trials[2].overrides == {"num_trajectories": 5}
     assert trials[4].overrides == {"num_trajectories": None}
     assert trials[0].labels == {"suite": "table4", "row": "1 trajectory", "scale": "quick"}
-    paper = plan(suite, seeds=(0,), tasks=["ant"], rows=["5-trajectories"], storage=tmp_path)
-    assert [t.id for t in paper] == ["table4/paper/5-trajectories/ant/seed0"]
+    paper = plan(
+        suite, seeds=(0,), tasks=["ant-no-contacts"], rows=["5-trajectories"], storage=tmp_path
+    )
+    assert [t.id for t in paper] == ["table4/paper/5-trajectories/ant-no-contacts/seed0"]
 
 
 def test_slugs():

@@ -99,7 +99,7 @@ COLUMNS = (*RUN_COLUMNS, "step", *METRICS)
 REQUIRED_CURVE = ("step", "normalized_score")
 NO_SUITE = "(no suite)"
 UNKNOWN_SCALE = "unknown"
-TASK_COLUMN = {"halfcheetah-mismatch": "halfcheetah"}
+TASK_COLUMN = {"halfcheetah-mismatch": "halfcheetah", "ant-no-contacts": "ant"}
 """Tasks filling another task's column: Table 9's learner acts in HalfCheetah."""
 
 FINAL_EVALS = 3

@@ -35,10 +35,12 @@ PAPER_ENVS = {
     "halfcheetah": ("HalfCheetah-v2", 17),
     "walker2d": ("Walker2d-v2", 17),
     "ant": ("Ant-v2", 111),
+    "ant-no-contacts": ("Ant-v2", 111),
     "halfcheetah-mismatch": ("HalfCheetah-v2, torso halved (SMODICE)", 17),
 }
 """The paper's MuJoCo environments (gym with mujoco-py, D4RL's data) and their observation
-sizes (../shared/paper/SPEC.md; D4RL's Ant-v2 had 111 dims). Its maze2d tasks are D4RL's of
+sizes (D4RL's Ant-v2 had 111 dims, 84 of them contact forces that were all zeros; the suites'
+Ant, `ant-no-contacts`, has the other 27). Its maze2d tasks are D4RL's of
 the same name, 4 dims."""
 MAZE_OBS = 4
 
