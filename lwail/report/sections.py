@@ -287,7 +287,7 @@ def heatmap_section(scores: pd.DataFrame, results: Path) -> Section:
     )
     for run in saved:
         config = json.loads(run.config)
-        title = f"{run.task}, {run.run}"
+        title = f"{run.task}: {run.method}, seed {run.seed}"  # the caption names the folder
         try:
             reward = critic_reward(results / run.run)
             path = expert_path(config)
