@@ -20,7 +20,7 @@ from torch import Tensor, nn
 
 from lwail.fast.stacked import StackedCritics
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.critic import pseudo_reward
+from lwail.rl.critic import Critic, pseudo_reward
 from lwail.rl.encoders import embed
 from lwail.rl.rewards import RewardSource, WassersteinReward
 from lwail.rl.td3 import Batch
@@ -54,7 +54,7 @@ class CachedRewards:
         self.scored_by = torch.full((capacity,), -1, dtype=torch.long, device=device)
 
     @property
-    def critic(self) -> nn.Module:
+    def critic(self) -> Critic:
         return self.reward.critic
 
     @property
