@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import json
 import tempfile
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -159,6 +160,7 @@ defaults); scripts/ingredients/policy.py (FeedForward32Policy: 32-32 tanh, no no
 scripts/ingredients/reward.py (output RunningNorm); scripts/ingredients/environment.py (8 envs)."""
 
 BC_BUDGET = ("n_epochs", "n_batches")
+UNDETACHED_LOSS = "Converting a tensor with requires_grad=True to a scalar"
 """BC's two ways to give its budget (`BC.train`); exactly one is used."""
 
 _PPO_KEYS = (
@@ -449,13 +451,17 @@ def train_bc(config: BCConfig, run: Run, progress: bool = True) -> None:
             if batches in due:
                 evaluations.sb3(batches, trainer.policy)
 
-        trainer.train(
-            n_epochs=config.n_epochs,
-            n_batches=config.n_batches,
-            on_batch_end=on_batch_end,
-            log_interval=config.log_every,
-            progress_bar=False,
-        )
+        with warnings.catch_warnings():
+            # imitation 1.0.1 logs its loss as float(loss) without detaching it: torch warns,
+            # harmlessly, on the first log of every run.
+            warnings.filterwarnings("ignore", message=UNDETACHED_LOSS, category=UserWarning)
+            trainer.train(
+                n_epochs=config.n_epochs,
+                n_batches=config.n_batches,
+                on_batch_end=on_batch_end,
+                log_interval=config.log_every,
+                progress_bar=False,
+            )
     assert batches == total, f"imitation's BC trained {batches} batches, not {total}"
     evaluations.finish()
 

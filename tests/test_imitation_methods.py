@@ -5,6 +5,7 @@ encoder."""
 from __future__ import annotations
 
 import json
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -17,6 +18,7 @@ from imitation.data import rollout
 
 from baselines.common import TrainLog
 from baselines.imitation_methods import (
+    UNDETACHED_LOSS,
     EmbeddedPairRewardNet,
     evaluation_batches,
     expert_trajectories,
@@ -55,7 +57,13 @@ def test_bc_budget_is_imitations_epochs(smoke_run):
 
 def test_bc_budget_set_in_batches_replaces_imitations(tmp_path, hopper_expert):
     method = get_method("bc")
-    out = run_method(method, method.config("smoke", n_batches=7), tmp_path / "bc", progress=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = run_method(
+            method, method.config("smoke", n_batches=7), tmp_path / "bc", progress=False
+        )
+    # imitation's undetached-loss warning is not shown to the user
+    assert not [w for w in caught if UNDETACHED_LOSS in str(w.message)]
     saved = json.loads((out / "config.json").read_text())["config"]
     assert saved["n_epochs"] is None and saved["n_batches"] == 7
     assert pd.read_csv(out / "curve.csv")["step"].tolist() == [0, 3, 5, 7]
