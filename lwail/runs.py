@@ -413,15 +413,22 @@ class Run:
             self.events().add_scalar(key, value, row["step"])
 
     def state_dict(self) -> dict[str, Any]:
-        """What a checkpoint keeps of the run: its curve and train rows, its wall time."""
-        return {"curve": list(self.curve), "train": list(self.train), "wall_time": self.wall_time}
+        """What a checkpoint keeps of the run: its curve and train rows, its wall time and the
+        steps it resumed at before."""
+        return {
+            "curve": list(self.curve),
+            "train": list(self.train),
+            "wall_time": self.wall_time,
+            "resumed_at": list(self.resumed_at),
+        }
 
     def load_state_dict(self, state: dict[str, Any], step: int) -> None:
-        """Go on from a checkpoint taken at `step`: its rows (the files rewritten to them) and
-        its wall time."""
+        """Go on from a checkpoint taken at `step`: its rows (the files rewritten to them), its
+        wall time and its earlier resumes, this one added."""
         self.curve, self.train = list(state["curve"]), list(state["train"])
         self.start = time.time() - state["wall_time"]
-        self.resumed_at.append(step)
+        # checkpoints written before 2026-12-18 did not keep their resumes
+        self.resumed_at = [*state.get("resumed_at", []), step]
         write_text(self.out / "curve.csv", _csv(self.curve))
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))

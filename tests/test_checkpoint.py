@@ -33,7 +33,7 @@ from baselines.wdail import CriticOnRollout, state_features
 from lwail.config import OffPolicyConfig, has_field, scaled
 from lwail.data.demonstrations import expert_demonstrations
 from lwail.errors import RunFailed, UserError
-from lwail.experiments.checkpoint import env_state, restore_env
+from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.experiments.registry import get_method
 from lwail.lock import FolderLock
 from lwail.methods import Method, run_method
@@ -115,6 +115,21 @@ def test_an_interrupted_run_resumes_to_an_uninterrupted_runs_files(
     assert status["status"] == "complete" and status["resumed_at_steps"] == [1000]
     same_files(whole, cut)
     assert not (cut / CHECKPOINT).exists()
+
+
+def test_a_run_resumed_twice_records_both_resumes(tmp_path):
+    out = tmp_path / "run"
+    run = Run(out, "stand-in", {"seed": 0})
+    run.begin(resumable=True)
+    for step in (100, 200):
+        run.log_eval({"step": step, "normalized_score": 1.0})
+        save_checkpoint(run, step, None, {})
+        run.release()  # the process is killed after its checkpoint
+        run = Run(out, "stand-in", {"seed": 0})
+        assert run.begin(resumable=True)
+        load_checkpoint(run, None)
+    run.finish()
+    assert read_status(out)["resumed_at_steps"] == [100, 200]
 
 
 def td3_command(out: Path, *extra: str) -> list[str]:
