@@ -160,8 +160,9 @@ defaults); scripts/ingredients/policy.py (FeedForward32Policy: 32-32 tanh, no no
 scripts/ingredients/reward.py (output RunningNorm); scripts/ingredients/environment.py (8 envs)."""
 
 BC_BUDGET = ("n_epochs", "n_batches")
-UNDETACHED_LOSS = "Converting a tensor with requires_grad=True to a scalar"
 """BC's two ways to give its budget (`BC.train`); exactly one is used."""
+UNDETACHED_LOSS = "Converting a tensor with requires_grad=True to a scalar"
+"""The start of torch's warning at imitation's `float(loss)`, filtered around `BC.train`."""
 
 _PPO_KEYS = (
     "batch_size",
