@@ -1,6 +1,9 @@
 """The table of results/quick/README.md, from the committed run folders (seed 0 unnamed).
 
-Usage: python bench/quick_summary.py [results/quick]
+Usage: python bench/quick_summary.py [ROOT ...]     (default: results/quick)
+
+A method with several seeds across the roots also gets a row for its mean curve: the
+per-evaluation mean over the seeds, scored the same way (mean of its last 3, its best).
 """
 
 from __future__ import annotations
@@ -8,28 +11,55 @@ from __future__ import annotations
 import csv
 import json
 import sys
+from collections import defaultdict
 from pathlib import Path
 
 
-def main(root: Path) -> None:
+def read_curve(run: Path) -> list[dict[str, float]]:
+    with open(run / "curve.csv") as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def row(name: str, status: str, curve: list[dict[str, float]], wall: str) -> str:
+    best = max(curve, key=lambda point: point["normalized_score"])
+    last = sum(point["normalized_score"] for point in curve[-3:]) / min(3, len(curve))
+    return (
+        f"| {name} | {status} | {curve[-1]['normalized_score']:.1f} ({int(curve[-1]['step'])}) "
+        f"| {last:.1f} | {best['normalized_score']:.1f} ({int(best['step'])}) | {wall} |"
+    )
+
+
+def mean_curve(curves: list[list[dict[str, float]]]) -> list[dict[str, float]] | None:
+    """The seeds' per-evaluation mean, or None when they were not evaluated at the same steps."""
+    steps = [[point["step"] for point in curve] for curve in curves]
+    if any(s != steps[0] for s in steps):
+        return None
+    scores = [[point["normalized_score"] for point in curve] for curve in curves]
+    return [
+        {"step": step, "normalized_score": sum(seed[i] for seed in scores) / len(scores)}
+        for i, step in enumerate(steps[0])
+    ]
+
+
+def main(roots: list[Path]) -> None:
     header = ["method", "status", "last evaluation (step)", "mean of last 3", "best (step)", "wall"]
     print("| " + " | ".join(header) + " |")
     print("| --- | --- | --- | --- | --- | --- |")
-    for status_file in sorted(root.glob("*/hopper/seed*/status.json")):
-        run = status_file.parent
-        seed = "" if run.name == "seed0" else f", {run.name}"
-        status = json.loads(status_file.read_text())
-        with open(run / "curve.csv") as f:
-            curve = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
-        best = max(curve, key=lambda row: row["normalized_score"])
-        last = sum(row["normalized_score"] for row in curve[-3:]) / min(3, len(curve))
-        print(
-            f"| {run.parent.parent.name}{seed} | {status['status']} "
-            f"| {curve[-1]['normalized_score']:.1f} ({int(curve[-1]['step'])}) | {last:.1f} "
-            f"| {best['normalized_score']:.1f} ({int(best['step'])}) "
-            f"| {curve[-1]['wall_time_s'] / 60:.0f} min |"
-        )
+    seeds: dict[str, list[list[dict[str, float]]]] = defaultdict(list)
+    for root in roots:
+        for status_file in sorted(root.glob("*/hopper/seed*/status.json")):
+            run = status_file.parent
+            method = run.parent.parent.name
+            curve = read_curve(run)
+            seeds[method].append(curve)
+            name = method if run.name == "seed0" else f"{method}, {run.name}"
+            status = json.loads(status_file.read_text())["status"]
+            print(row(name, status, curve, f"{curve[-1]['wall_time_s'] / 60:.0f} min"))
+    for method, curves in seeds.items():
+        mean = mean_curve(curves) if len(curves) > 1 else None
+        if mean is not None:
+            print(row(f"{method}, mean of {len(curves)} seeds", "", mean, ""))
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "results/quick"))
+    main([Path(arg) for arg in sys.argv[1:]] or [Path("results/quick")])
