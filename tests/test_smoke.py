@@ -22,6 +22,7 @@ CURVE_COLUMNS = {
     "normalized_score_std",
     "episode_length",
     "true_reward_per_step",
+    "action_square_per_step",
 }
 BUDGET_IN_BATCHES = {"bc"}
 """Methods whose curve counts gradient batches, not env steps; their budget is checked in their

@@ -56,6 +56,7 @@ METRICS = (
     "normalized_score_std",
     "episode_length",
     "true_reward_per_step",
+    "action_square_per_step",
     "pseudo_reward",
     "pseudo_reward_raw",
     "wall_time_s",

@@ -32,14 +32,18 @@ def evaluate(
     scorer: PairScorer | None = None,
 ) -> dict[str, float]:
     """Run `episodes` episodes, the first reset seeded `seed` so every evaluation starts from
-    the same states; return mean/std return, D4RL score, length, reward per step and, through
+    the same states; return mean/std return, D4RL score, length, reward per step, the squared
+    action norm per step (what MuJoCo's control cost charges, times its weight) and, through
     `scorer`, the learned reward's per-step mean over the visited (s, s') pairs."""
     returns, lengths, obs_seen, next_seen = [], [], [], []
+    action_square = 0.0
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed if episode == 0 else None)
         done, total, length = False, 0.0, 0
         while not done:
-            next_obs, reward, terminated, truncated, _ = env.step(policy(obs))
+            action = policy(obs)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            action_square += float(np.sum(np.square(action)))
             obs_seen.append(obs)
             next_seen.append(next_obs)
             total += float(reward)
@@ -56,6 +60,7 @@ def evaluate(
         "normalized_score_std": float(np.std(scores)),
         "episode_length": float(np.mean(lengths)),
         "true_reward_per_step": float(np.sum(returns) / np.sum(lengths)),
+        "action_square_per_step": action_square / float(np.sum(lengths)),
     }
     if scorer is not None:
         as_tensor = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32)  # noqa: E731
