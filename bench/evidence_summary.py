@@ -22,13 +22,22 @@ TASKS = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts", "ant")
 LOGS = (ROOT / "results" / "quick" / "evidence" / "logs",)
 
 
-def final_and_best(run: Path) -> tuple[float, float, int, float]:
-    """(mean of the last 3 evaluations, best evaluation, its step, wall time in minutes)."""
+def read_curve(run: Path) -> list[dict[str, float]]:
     with open(run / "curve.csv") as f:
-        curve = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def scores(curve: list[dict[str, float]]) -> tuple[float, float, int]:
+    """(mean of the last 3 evaluations, best evaluation, its step)."""
     best = max(curve, key=lambda row: row["normalized_score"])
     final = sum(row["normalized_score"] for row in curve[-3:]) / min(3, len(curve))
-    return final, best["normalized_score"], int(best["step"]), curve[-1]["wall_time_s"] / 60
+    return final, best["normalized_score"], int(best["step"])
+
+
+def final_and_best(run: Path) -> tuple[float, float, int, float]:
+    """(mean of the last 3 evaluations, best evaluation, its step, wall time in minutes)."""
+    curve = read_curve(run)
+    return (*scores(curve), curve[-1]["wall_time_s"] / 60)
 
 
 def critic_gap(run: Path) -> str:

@@ -8,24 +8,19 @@ per-evaluation mean over the seeds, scored the same way (mean of its last 3, its
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from collections import defaultdict
 from pathlib import Path
 
-
-def read_curve(run: Path) -> list[dict[str, float]]:
-    with open(run / "curve.csv") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+from evidence_summary import read_curve, scores  # bench/, beside this script
 
 
 def row(name: str, status: str, curve: list[dict[str, float]], wall: str) -> str:
-    best = max(curve, key=lambda point: point["normalized_score"])
-    last = sum(point["normalized_score"] for point in curve[-3:]) / min(3, len(curve))
+    last, best, best_step = scores(curve)
     return (
         f"| {name} | {status} | {curve[-1]['normalized_score']:.1f} ({int(curve[-1]['step'])}) "
-        f"| {last:.1f} | {best['normalized_score']:.1f} ({int(best['step'])}) | {wall} |"
+        f"| {last:.1f} | {best:.1f} ({best_step}) | {wall} |"
     )
 
 
