@@ -37,6 +37,33 @@ def test_pwdice_trains_and_tells_next_states_apart(hopper_random):
     assert not any(p.requires_grad for p in encoder.parameters())
 
 
+def test_pwdice_pretraining_stopped_after_an_epoch_resumes_to_the_same_encoder(
+    hopper_random, tmp_path, capsys
+):
+    obs, next_obs = hopper_random[0][:2000], hopper_random[1][:2000]
+    config = PWDICEConfig(batch_size=500, epochs=3)
+    straight, straight_log = train_pwdice(obs, next_obs, config, progress=False)
+    checkpoint = tmp_path / "pwdice.partial.pt"
+    first = PWDICEConfig(batch_size=500, epochs=1)
+    train_pwdice(obs, next_obs, first, progress=False, checkpoint=checkpoint)
+    state = torch.load(checkpoint, weights_only=True)
+    # The stop: a checkpoint of epoch 1 under the full run's config, as a killed run leaves it.
+    state["identity"]["config"]["epochs"] = 3
+    torch.save(state, checkpoint)
+    resumed, resumed_log = train_pwdice(
+        obs, next_obs, config, progress=False, checkpoint=checkpoint
+    )
+    assert "resuming PW-DICE pretraining after epoch 1" in capsys.readouterr().out
+    assert [e["epoch"] for e in resumed_log] == [1, 2, 3]
+    assert [e["pwdice/loss"] for e in resumed_log] == [e["pwdice/loss"] for e in straight_log]
+    for a, b in zip(straight.state_dict().values(), resumed.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    other = PWDICEConfig(batch_size=250, epochs=3)  # another config starts afresh
+    _, other_log = train_pwdice(obs, next_obs, other, progress=False, checkpoint=checkpoint)
+    assert "resuming" not in capsys.readouterr().out
+    assert other_log[0]["pwdice/loss"] != straight_log[0]["pwdice/loss"]
+
+
 def test_curl_steps_its_parameters_and_its_loss_falls(hopper_random):
     obs = torch.as_tensor(hopper_random[0])
     torch.manual_seed(0)

@@ -13,6 +13,7 @@ import pytest
 from helpers import smoke_config
 
 from lwail.experiments.registry import all_methods
+from lwail.tasks import get_task
 
 CURVE_COLUMNS = {
     "step",
@@ -27,6 +28,8 @@ CURVE_COLUMNS = {
 BUDGET_IN_BATCHES = {"bc"}
 """Methods whose curve counts gradient batches, not env steps; their budget is checked in their
 own module (tests/test_imitation_methods.py: bc's is imitation's epochs)."""
+TRUE_REWARD = {"td3", "td3-sigmoid"}
+"""Methods that learn from the task's reward and so load no demonstrations."""
 
 
 @pytest.mark.parametrize("name", all_methods())
@@ -49,5 +52,9 @@ def test_smoke_run_writes_a_complete_curve(smoke_run, name):
     saved = json.loads((out / "config.json").read_text())
     assert saved["method"] == name
     assert saved["config"]["scale"] == "smoke" and saved["config"]["task"] == "hopper"
+    if name not in TRUE_REWARD:  # the demonstrations it imitated and their score, its ceiling
+        assert saved["config"]["expert_dataset_id"] == "lwail/hopper/expert-v0"
+        expert = get_task("hopper").normalized_score(saved["config"]["expert_return"])
+        assert saved["config"]["expert_score"] == pytest.approx(expert)
     train = pd.read_csv(out / "train.csv")
     assert len(train) and train["step"].between(1, steps[-1]).all()

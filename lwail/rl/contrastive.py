@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import copy
 import os
-from dataclasses import dataclass
+import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -79,18 +80,35 @@ def train_pwdice(
     seed: int = 0,
     device: str = "cpu",
     progress: bool = True,
+    checkpoint: Path | None = None,
 ) -> tuple[ContrastiveEncoder, list[dict[str, float]]]:
-    """Pretrain PW-DICE's encoder for `config.epochs` passes over the (s, s') pairs."""
+    """Pretrain PW-DICE's encoder for `config.epochs` passes over the (s, s') pairs.
+
+    With `checkpoint`, the state after each epoch is written there and a stopped pretraining
+    resumes from it (an epoch on 1M pairs takes minutes on a CPU); the caller removes it."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         encoder = ContrastiveEncoder(observations.shape[1], config.hidden, config.dim).to(device)
     generator = torch.Generator(device=device).manual_seed(seed)
     optimizer = torch.optim.Adam(encoder.parameters(), lr=config.lr)
+    log: list[dict[str, float]] = []
+    # What the checkpoint must match to be resumed: the same config, data and seed.
+    identity = {"config": asdict(config), "pairs": len(observations), "seed": seed}
+    if checkpoint is not None and checkpoint.is_file():
+        state = torch.load(checkpoint, map_location=device, weights_only=True)
+        if state["identity"] == identity:
+            encoder.load_state_dict(state["encoder"])
+            optimizer.load_state_dict(state["optimizer"])
+            generator.set_state(state["generator"])
+            log = state["log"]
+            print(f"resuming PW-DICE pretraining after epoch {len(log)} from {checkpoint}")
     obs = torch.as_tensor(observations, dtype=torch.float32, device=device)
     next_obs = torch.as_tensor(next_observations, dtype=torch.float32, device=device)
     batch = min(config.batch_size, len(obs))
-    log: list[dict[str, float]] = []
-    for epoch in tqdm(range(1, config.epochs + 1), desc="pwdice", disable=not progress):
+    epochs = range(len(log) + 1, config.epochs + 1)
+    earlier_s, start_time = (log[-1]["wall_time_s"] if log else 0.0), time.time()
+    for epoch in tqdm(epochs, desc="pwdice", initial=len(log), total=config.epochs,
+                      disable=not progress):  # fmt: skip
         order = torch.randperm(len(obs), generator=generator, device=device)
         losses, accuracies = [], []
         for start in range(0, len(obs) - batch + 1, batch):
@@ -107,8 +125,18 @@ def train_pwdice(
                 "epoch": epoch,
                 "pwdice/loss": float(np.mean(losses)),
                 "pwdice/accuracy": float(np.mean(accuracies)),
+                "wall_time_s": round(earlier_s + time.time() - start_time, 1),
             }
         )
+        if checkpoint is not None:
+            state = {
+                "identity": identity,
+                "encoder": encoder.state_dict(),
+                "optimizer": optimizer.state_dict(),
+                "generator": generator.get_state(),
+                "log": log,
+            }
+            write_with(checkpoint, lambda tmp, state=state: torch.save(state, tmp))
     return encoder.requires_grad_(False).eval(), log
 
 

@@ -193,14 +193,17 @@ def pwdice_encoder(task: Task, config: EncoderConfig, device: str) -> nn.Module:
     print(f"no PW-DICE encoder for {task.name} yet: training one ({c.epochs} epochs)")
     dataset_id = random_dataset(task, size=config.random_dataset_size, seed=0)
     data = transitions(load_episodes(dataset_id, task))
-    start = time.time()
-    encoder, log = train_pwdice(data.observations, data.next_observations, c, device=device)
+    partial = path.with_name(f"{tag}.partial.pt")
+    encoder, log = train_pwdice(
+        data.observations, data.next_observations, c, device=device, checkpoint=partial
+    )
     save_pwdice(
         encoder.cpu(),
         path,
-        {"task": task.name, "dataset": dataset_id, "wall_time_s": round(time.time() - start, 1),
+        {"task": task.name, "dataset": dataset_id, "wall_time_s": log[-1]["wall_time_s"],
          "final": log[-1]},
     )  # fmt: skip
+    partial.unlink()
     return load_pwdice(path, task.obs_dim)
 
 
