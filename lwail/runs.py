@@ -27,6 +27,7 @@ import math
 import numbers
 import os
 import platform
+import re
 import shutil
 import subprocess
 import time
@@ -112,6 +113,7 @@ def machine() -> dict[str, Any]:
         "python": platform.python_version(),
         # float kernels, and so a run's last bits, differ between CPU models
         "cpu": cpu_model(),
+        "cpu_simd": cpu_simd(),
         "torch": torch.__version__,
         "libraries": library_versions(),
         "threads": torch.get_num_threads(),
@@ -127,6 +129,20 @@ def cpu_model() -> str:
             if line.startswith("model name"):
                 return line.partition(":")[2].strip()
     return platform.processor() or platform.machine()
+
+
+SIMD_FLAG = re.compile(r"avx|fma|sse|amx|f16c")
+
+
+def cpu_simd() -> str:
+    """The CPU's vector extensions (Linux's /proc/cpuinfo flags): the kernels that numpy, torch
+    and MuJoCo dispatch to, which a model name alone ("AMD EPYC" in a VM) does not tell."""
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                flags = line.partition(":")[2].split()
+                return " ".join(sorted(f for f in flags if SIMD_FLAG.match(f)))
+    return ""
 
 
 def default_run_dir(scale: str, method: str, task: str, seed: int) -> Path:

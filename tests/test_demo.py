@@ -31,7 +31,7 @@ from lwail.runs import machine
 from lwail.tasks import get_task
 
 REFERENCE = PROJECT_ROOT / "results" / "demo-reference"
-SAME_KERNELS = ("cpu", "torch", "libraries")
+SAME_KERNELS = ("cpu", "cpu_simd", "torch", "libraries")
 """What decides a run's last bits besides the code: the CPU model's float kernels, the versions."""
 
 
