@@ -316,7 +316,7 @@ def resolved(config: Any, algorithm: str, task: Task, run: Run, skip: Iterable[s
     run save the result."""
     values, source = tuned_hyperparameters(algorithm, task)
     config = resolve(config, {key: value for key, value in values.items() if key not in skip})
-    run.record_config({**run.config, **to_dict(config), "hyperparameters_from": source})
+    run.record_config({**to_dict(config), "hyperparameters_from": source})
     return config
 
 

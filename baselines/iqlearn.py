@@ -321,7 +321,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
     task = get_task(config.task)
     config = resolve(config, task)
     check_config(config)
-    run.record_config({**run.config, **to_dict(config)})  # keeping the provenance it holds
+    run.record_config(to_dict(config))
     demos = demonstrations_for(config, task)
     device = torch.device(config.device)
     generator = torch.Generator(device=device).manual_seed(config.seed)

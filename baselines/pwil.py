@@ -306,7 +306,7 @@ def train_pwil(config: PWILConfig, run: Run, progress: bool = True) -> None:
     if config.target_entropy is None:
         config = dataclasses.replace(config, target_entropy=-float(task.act_dim))
     check_config(config)
-    run.record_config({**run.config, **to_dict(config)})  # keeping the provenance it holds
+    run.record_config(to_dict(config))
     demos = demonstrations_for(config, task)
     device = torch.device(config.device)
     generator = torch.Generator(device=device).manual_seed(config.seed)

@@ -124,25 +124,25 @@ def machine() -> dict[str, Any]:
 
 def cpu_model() -> str:
     """The CPU's model name (Linux's /proc/cpuinfo; else what `platform` knows)."""
+    return cpuinfo("model name") or platform.processor() or platform.machine()
+
+
+def cpuinfo(field: str) -> str:
+    """The first CPU's `field` in Linux's /proc/cpuinfo; "" where there is none."""
     with contextlib.suppress(OSError):
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
+            if line.startswith(field):
                 return line.partition(":")[2].strip()
-    return platform.processor() or platform.machine()
+    return ""
 
 
 SIMD_FLAG = re.compile(r"avx|fma|sse|amx|f16c")
 
 
 def cpu_simd() -> str:
-    """The CPU's vector extensions (Linux's /proc/cpuinfo flags): the kernels that numpy, torch
-    and MuJoCo dispatch to, which a model name alone ("AMD EPYC" in a VM) does not tell."""
-    with contextlib.suppress(OSError):
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("flags"):
-                flags = line.partition(":")[2].split()
-                return " ".join(sorted(f for f in flags if SIMD_FLAG.match(f)))
-    return ""
+    """The CPU's vector extensions (its /proc/cpuinfo flags): the kernels that numpy, torch and
+    MuJoCo dispatch to, which a model name alone ("AMD EPYC" in a VM) does not tell."""
+    return " ".join(sorted(f for f in cpuinfo("flags").split() if SIMD_FLAG.match(f)))
 
 
 def default_run_dir(scale: str, method: str, task: str, seed: int) -> Path:
@@ -310,11 +310,12 @@ class Run:
         self._events: SummaryWriter | None = None
 
     def record_config(self, config: dict[str, Any]) -> None:
-        """Replace the config to record, before `begin`: for methods that resolve defaults at
-        run time (imitation's tuned values for the task)."""
+        """Add to the config to record, before `begin`: for methods that resolve defaults at
+        run time (imitation's tuned values for the task); what it held (the expert data's and
+        encoder's provenance) stays unless `config` sets it."""
         if self.started:
             raise RuntimeError("record_config must come before begin")
-        self.config = config
+        self.config = {**self.config, **config}
 
     def begin(self, resumable: bool = False) -> bool:
         """Take the folder's lock, then resume or start: True if the folder holds a checkpoint of
