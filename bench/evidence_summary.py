@@ -6,7 +6,8 @@ first and last update (how far the agent is from the expert), and the expert's o
 (the ceiling: the trajectory the runs imitate, as `config.json` records it, else the best of
 the first 10 episodes in the expert data's committed log).
 
-Usage: python bench/evidence_summary.py [results/quick/evidence/quick]
+Usage: python bench/evidence_summary.py [ROOT ...]   (default: the evidence grid, Table 10's
+quick runs and the maze2d LWAIL run, each a folder of ROW/TASK/seed0 run folders)
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-TASKS = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts", "ant")
+TASKS = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts", "ant", "maze2d-medium-dense")
+QUICK = ROOT / "results" / "quick"
+ROOTS = (QUICK / "evidence" / "quick", QUICK / "table10" / "quick", QUICK / "maze2d")
 LOGS = (ROOT / "results" / "quick" / "evidence" / "logs",)
 
 
@@ -76,12 +79,12 @@ def complete_runs(root: Path, task: str) -> dict[str, Path]:
     }
 
 
-def main(root: Path) -> None:
+def main(roots: list[Path]) -> None:
     for task in TASKS:
         # Rows the grid has not run on a task yet are taken from the learning checks of
         # results/quick/METHOD/TASK (Hopper's LWAIL and TD3), marked as such.
-        grid = complete_runs(root, task)
-        checks = complete_runs(ROOT / "results" / "quick", task)
+        grid = {row: run for root in roots for row, run in complete_runs(root, task).items()}
+        checks = complete_runs(QUICK, task)
         found = grid | {
             f"{row} (learning check)": run for row, run in checks.items() if row not in grid
         }
@@ -98,4 +101,4 @@ def main(root: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "results/quick/evidence/quick")
+    main([Path(arg) for arg in sys.argv[1:]] or list(ROOTS))
