@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TASKS = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts", "ant", "maze2d-medium-dense")
 QUICK = ROOT / "results" / "quick"
 ROOTS = (QUICK / "evidence" / "quick", QUICK / "table10" / "quick", QUICK / "maze2d")
-LOGS = (ROOT / "results" / "quick" / "evidence" / "logs",)
+LOGS = (QUICK / "evidence" / "logs",)
 
 
 def read_curve(run: Path) -> list[dict[str, float]]:
