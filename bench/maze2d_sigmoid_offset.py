@@ -13,7 +13,6 @@ TD3 on r does, the offset is what holds the sigmoid run back.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import torch
@@ -22,12 +21,13 @@ from torch import Tensor
 from lwail.config import OffPolicyConfig
 from lwail.fast.loop import train_off_policy
 from lwail.methods import Method, run_method
+from lwail.report.frame import read_curve
 from lwail.rl.rewards import EnvReward
 from lwail.rl.td3 import Batch
 from lwail.runs import Run
 
 TASK = "maze2d-medium-dense"
-TABLE10 = Path("results/quick/table10/quick")
+TABLE10 = Path(__file__).resolve().parent.parent / "results" / "quick" / "table10" / "quick"
 COMMITTED = {"td3": "td3", "td3-sigmoid": "td3-sigmoid-reward"}
 
 
@@ -42,9 +42,10 @@ def train_td3_centered_sigmoid(config: OffPolicyConfig, run: Run, progress: bool
     train_off_policy(config, CenteredSigmoidEnvReward(), run, progress)
 
 
-def scores(curve: Path) -> dict[int, float]:
-    with curve.open() as f:
-        return {int(row["step"]): float(row["normalized_score"]) for row in csv.DictReader(f)}
+def scores(run: Path) -> dict[int, float]:
+    """Normalized score by evaluation step of a run folder."""
+    curve = read_curve(run)
+    return dict(zip(curve["step"].astype(int), curve["normalized_score"], strict=True))
 
 
 def main() -> None:
@@ -63,9 +64,9 @@ def main() -> None:
     config = method.config("quick", task=TASK, seed=0, total_steps=args.steps)
     run_method(method, config, args.out / TASK / "seed0")
 
-    curves = {"sigmoid(r) - 0.5 (this run)": scores(args.out / TASK / "seed0" / "curve.csv")}
+    curves = {"sigmoid(r) - 0.5 (this run)": scores(args.out / TASK / "seed0")}
     for name, folder in COMMITTED.items():
-        curves[f"{name} (committed)"] = scores(TABLE10 / folder / TASK / "seed0" / "curve.csv")
+        curves[f"{name} (committed)"] = scores(TABLE10 / folder / TASK / "seed0")
     steps = sorted(curves["sigmoid(r) - 0.5 (this run)"])
     print(f"{TASK}, seed 0, normalized score at each evaluation\n")
     print("| step | " + " | ".join(curves) + " |")
