@@ -212,6 +212,7 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else icvf_cache_path(task, steps, size, config.icvf)
     if out.exists() and not args.force:
         raise UserError(f"{out} exists; pass --force to retrain or --out elsewhere")
+    apply_threads(args)
     train_task_encoder(task, steps, size, config.icvf, out, device, args.seed)
     print(f"encoder saved: {out}")
     return 0
@@ -361,6 +362,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     icvf_train.add_argument("--out", help="where to save phi (default: the cache `auto` reads)")
     icvf_train.add_argument("--force", action="store_true", help="replace an existing phi file")
+    icvf_train.add_argument(
+        "--threads",
+        type=positive_int,
+        default=1,
+        help="torch CPU threads (default 1: a step's matmuls gain little from a second core, "
+        "which a second encoder uses better)",
+    )
     icvf_train.set_defaults(func=cmd_icvf_train)
 
     from lwail.data.data_cli import register as register_data

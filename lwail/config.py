@@ -104,7 +104,7 @@ class EncoderConfig:
     icvf: ICVFConfig = field(default_factory=ICVFConfig)
     icvf_steps: int | None = None
     """ICVF gradient steps of the phi 'auto' uses: None is the task's paper budget
-    (`Task.paper_icvf_steps`, the authors' 200k-600k); the other scales set theirs."""
+    (`Task.paper_icvf_steps`, 200k: paper and quick scale); demo and smoke set theirs."""
     random_dataset_size: int = 1_000_000
     """Transitions of the task-agnostic random dataset ICVF trains on (D4RL random-v2)."""
     pwdice: PWDICEConfig = field(default_factory=PWDICEConfig)
@@ -125,7 +125,7 @@ class LWAILConfig(OffPolicyConfig, EncoderConfig):
 
 SCALES: dict[str, dict[str, Any]] = {
     "paper": {},
-    "quick": {"total_steps": 200_000, "icvf_steps": 20_000, "pwdice.epochs": 20},
+    "quick": {"total_steps": 200_000, "pwdice.epochs": 20},
     "demo": {
         "total_steps": 30_000,
         "eval_every": 3_000,

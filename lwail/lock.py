@@ -55,10 +55,11 @@ def _same_file(fd: int, path: Path) -> bool:
 
 
 class FolderLock:
-    """The exclusive lock on `<folder>/.lock`, from `acquire` to `release` or the process's end."""
+    """The exclusive lock on `<folder>/<name>` (`.lock`: the folder's one writer; another name:
+    one writer of one file in it), from `acquire` to `release` or the process's end."""
 
-    def __init__(self, folder: Path) -> None:
-        self.path = Path(folder) / LOCK_FILE
+    def __init__(self, folder: Path, name: str = LOCK_FILE) -> None:
+        self.path = Path(folder) / name
         self.fd: int | None = None
 
     def acquire(self) -> None:

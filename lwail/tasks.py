@@ -39,6 +39,11 @@ def _drop_settotalmass_warning() -> None:
 _drop_settotalmass_warning()
 
 
+ICVF_STEPS = 200_000
+"""The default of the authors' ICVF port (`train_icvf.py` of JackyYang258/ICVF_PyTorch), which
+made their released encoders; nothing in their release sets another budget."""
+
+
 @dataclass(frozen=True)
 class Task:
     """One benchmark task: a gymnasium env plus the facts a run needs about it."""
@@ -55,8 +60,8 @@ class Task:
     minari_expert_id: str | None
     """The Minari dataset holding this task's expert data, downloaded where the network allows."""
     paper_icvf_steps: int
-    """ICVF gradient steps of the authors' encoder for this task, the paper scale's budget
-    (docs/algorithm.md: hopper 300k, walker2d 400k, halfcheetah and ant 600k, maze2d 200k)."""
+    """ICVF gradient steps of this task's encoder at paper and quick scale: ICVF_STEPS for every
+    task (docs/algorithm.md, "ICVF budget")."""
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     kwargs_factory: Callable[[], dict[str, Any]] | None = None
     """Keyword arguments computed on first use (a generated MuJoCo xml file, say)."""
@@ -127,7 +132,7 @@ def _maze(name: str, maze: str, steps: int, ref: tuple[float, float], dense: boo
         ref_min_score=ref[0],
         ref_max_score=ref[1],
         family="maze2d",
-        paper_icvf_steps=200_000,
+        paper_icvf_steps=ICVF_STEPS,
         minari_expert_id=f"D4RL/pointmaze/{maze.lower()}{'-dense' if dense else ''}-v2",
         env_kwargs=maze2d.env_kwargs(maze),
         wrapper=maze2d.wrapper(maze, dense),
@@ -139,17 +144,17 @@ def _maze(name: str, maze: str, steps: int, ref: tuple[float, float], dense: boo
 
 def _build() -> dict[str, Task]:
     tasks = [
-        _mujoco("hopper", "Hopper-v5", 11, 3, (-20.272305, 3234.3), 300_000),
-        _mujoco("halfcheetah", "HalfCheetah-v5", 17, 6, (-280.178953, 12135.0), 600_000),
-        _mujoco("walker2d", "Walker2d-v5", 17, 6, (1.629008, 4592.3), 400_000),
-        _mujoco("ant", "Ant-v5", 105, 8, (-325.6, 3879.7), 600_000),
+        _mujoco("hopper", "Hopper-v5", 11, 3, (-20.272305, 3234.3), ICVF_STEPS),
+        _mujoco("halfcheetah", "HalfCheetah-v5", 17, 6, (-280.178953, 12135.0), ICVF_STEPS),
+        _mujoco("walker2d", "Walker2d-v5", 17, 6, (1.629008, 4592.3), ICVF_STEPS),
+        _mujoco("ant", "Ant-v5", 105, 8, (-325.6, 3879.7), ICVF_STEPS),
         _mujoco(
             "ant-no-contacts",
             "Ant-v5",
             27,
             8,
             (-325.6, 3879.7),
-            600_000,
+            ICVF_STEPS,
             minari_expert_id=None,
             env_kwargs={"include_cfrc_ext_in_observation": False},
             description="Ant without contact forces in the observation: the state D4RL's Ant "
@@ -161,7 +166,7 @@ def _build() -> dict[str, Task]:
             17,
             6,
             (-280.178953, 12135.0),
-            600_000,
+            ICVF_STEPS,
             minari_expert_id=None,
             kwargs_factory=_short_torso_kwargs,
             description="HalfCheetah with the torso halved (SMODICE); the expert side of Table 9",

@@ -56,7 +56,7 @@ def test_icvf_on_a_chain_orders_values_by_distance_to_the_outcome():
     goal = torch.as_tensor(eye[[n - 2]]).repeat(n - 2, 1)
     states = torch.as_tensor(eye[: n - 2])
     with torch.no_grad():  # the ensemble-mean V(s, s+, z)
-        values = torch.stack([m(states, goal, goal) for m in model.members]).mean(0).numpy()
+        values = model.values(states, goal, goal).mean(0).numpy()
     # closer to the outcome state -> higher value
     assert np.all(np.diff(values) > 0), values
     assert log[-1]["icvf/loss"] < log[0]["icvf/loss"] * 2

@@ -12,7 +12,6 @@ command that makes it (docs/algorithm.md, "ICVF budget").
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -111,38 +110,62 @@ def train_task_encoder(
     path: Path,
     device: str = "cpu",
     seed: int = 0,
+    progress: bool = True,
 ) -> Phi:
-    """Train ICVF on the task's random dataset (made if missing), save phi at `path`."""
+    """Train ICVF on the task's random dataset (made if missing), save phi at `path`.
+
+    One process writes `path` at a time (a lock beside it). The training state is checkpointed
+    beside it (`checkpoint_path`) and the same call resumes from it; it is removed once phi is
+    saved. Every 10k steps the log gains the encoder check's numbers (`lwail.rl.encoder_check`),
+    so that a user sees when the embedding leaves its init."""
     from lwail.data.demonstrations import transitions
     from lwail.data.random import random_dataset
     from lwail.data.store import load_episodes
+    from lwail.lock import FolderLock
+    from lwail.rl.encoder_check import ProbeStates, embedding_numbers, velocity_count
 
-    dataset_id = random_dataset(task, size=dataset_size, seed=seed)
-    data = transitions(load_episodes(dataset_id, task))
-    start = time.time()
-    model, log = train_icvf(
-        data.observations,
-        data.next_observations,
-        data.trajectory_ends,
-        steps,
-        config,
-        seed=seed,
-        device=device,
-    )
-    phi = model.phi.cpu()
-    save_encoder(
-        phi,
-        path,
-        {
-            "task": task.name,
-            "dataset": dataset_id,
-            "steps": steps,
-            "seed": seed,
-            "wall_time_s": round(time.time() - start, 1),
-            "final_loss": log[-1]["icvf/loss"] if log else None,
-        },
-    )
+    lock = FolderLock(path.parent, name=f".{path.name}.lock")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock.acquire()
+    try:
+        dataset_id = random_dataset(task, size=dataset_size, seed=seed)
+        data = transitions(load_episodes(dataset_id, task))
+        probe = ProbeStates.sample(data.observations, data.next_observations, velocity_count(task))
+        checkpoint = checkpoint_path(path)
+        model, log = train_icvf(
+            data.observations,
+            data.next_observations,
+            data.trajectory_ends,
+            steps,
+            config,
+            seed=seed,
+            device=device,
+            progress=progress,
+            checkpoint=checkpoint,
+            on_log=lambda step, phi: embedding_numbers(phi, probe),
+        )
+        save_encoder(
+            model.phi().cpu(),
+            path,
+            {
+                "task": task.name,
+                "dataset": dataset_id,
+                "steps": steps,
+                "seed": seed,
+                "wall_time_s": log[-1]["wall_time_s"] if log else 0.0,
+                "final_loss": log[-1]["icvf/loss"] if log else None,
+                "log": log,
+            },
+        )
+        checkpoint.unlink(missing_ok=True)
+    finally:
+        lock.release()
     return load_encoder(path, task.obs_dim)
+
+
+def checkpoint_path(encoder: Path) -> Path:
+    """Where the training of `encoder` keeps its state: `<name>.checkpoint.pt` beside it."""
+    return encoder.with_name(f"{encoder.stem}.checkpoint.pt")
 
 
 ENCODERS = ("auto", "none", "pwdice", "curl")
