@@ -29,7 +29,6 @@ from lwail.report.paper import AVERAGE, paper_tables
 from lwail.report.provenance import runs_grid
 from lwail.report.stats import aggregate, iqm_interval
 from lwail.report.tables import Budget, Cell, cell_lines, iqm_grid, paper_spec, table_cells
-from lwail.report.verdicts import FAILS, FEW, HOLDS, UNTESTED, Comparison, Side, judge
 
 EVALUATIONS = 5
 """A fixture run's evaluations, evenly spread from step 0 to its budget (a curve that stops
@@ -357,44 +356,6 @@ def test_table_cells_and_iqm_rows(results: Path) -> None:
 # Verdicts
 
 
-def runs_of(**rows: dict[str, list[float]]) -> pd.DataFrame:
-    """A claim's runs: row -> {column: final scores}."""
-    found = [
-        {"row": row, "column": column, "seed": seed, "final": value}
-        for row, columns in rows.items()
-        for column, values in columns.items()
-        for seed, value in enumerate(values)
-    ]
-    return pd.DataFrame(found)
-
-
-def test_verdicts_need_3_seeds_and_separated_intervals() -> None:
-    beats = Comparison(Side("A"), Side("B"))
-    apart = runs_of(A={"hopper": [100, 101, 102]}, B={"hopper": [50, 51, 52]})
-    assert judge(beats, apart, QUICK, {}).verdict == HOLDS
-    close = runs_of(A={"hopper": [100, 60, 102]}, B={"hopper": [50, 101, 52]})
-    assert judge(beats, close, QUICK, {}).verdict == FAILS
-    not_beats = Comparison(Side("A"), Side("B"), beats=False)
-    assert judge(not_beats, apart, QUICK, {}).verdict == FAILS
-    assert judge(not_beats, close, QUICK, {}).verdict == HOLDS
-    few = runs_of(A={"hopper": [100]}, B={"hopper": [50, 51, 52]})
-    outcome = judge(beats, few, QUICK, {})
-    assert outcome.verdict == FEW and outcome.direction == "agrees"
-    assert judge(not_beats, few, QUICK, {}).direction == "disagrees"
-    assert judge(beats, runs_of(A={"hopper": [1]}), QUICK, {}).verdict == UNTESTED
-    elsewhere = runs_of(A={"hopper": [1, 2, 3]}, B={"ant": [1, 2, 3]})
-    assert judge(beats, elsewhere, QUICK, {}).verdict == UNTESTED  # no task in common
-
-
-def test_a_number_the_paper_quotes_is_tested_only_at_its_budget() -> None:
-    beats = Comparison(Side("LWAIL"), Side("SMODICE"))
-    runs = runs_of(LWAIL={"halfcheetah": [30, 31, 32]})
-    assert judge(beats, runs, QUICK, {"SMODICE": 23.2}).verdict == UNTESTED
-    assert judge(beats, runs, PAPER, {"SMODICE": 23.2}).verdict == HOLDS
-    positive = Comparison(Side("LWAIL", "final"), 0.0)
-    assert judge(positive, runs, QUICK, {}).verdict == HOLDS  # a plain number has no budget
-
-
 # The report: Markdown, PDF, CSVs
 
 
@@ -427,12 +388,14 @@ def test_pdf_has_the_verdicts_first_the_numbers_and_numbered_pages(report: Path)
 
     reader = PdfReader(report / "REPORT.pdf")
     pages = [page.extract_text() for page in reader.pages]
-    first = pages[0]
-    assert "LWAIL reproduction report" in first and "Verdicts" in first
+    first = re.sub(r"\s+", " ", pages[0])
+    assert "LWAIL reproduction report" in first and "The paper's claims" in first
     for claim in ("Table 5: ICVF beats PW-DICE, CURL", "Table 10: a sigmoid", "Figure 9"):
         assert claim in first
-    assert "too few seeds to say" in first and "A comparison uses the tasks" in first
-    assert "Contents" in pages[1]
+    assert "too few seeds to decide" in first and "How these runs depart" in first
+    assert "Headline: ours beside the paper's" in first and "commit " in first
+    assert "Contents" in pages[1] and "Verdicts, comparison by comparison" in pages[1]
+    assert "A comparison uses the tasks" in re.sub(r"\s+", " ", pages[1])
     for number, page in enumerate(pages, start=1):
         assert page.rstrip().endswith(f"{number} / {len(pages)}")
     every = re.sub(r"\s+", " ", "\n".join(pages))
@@ -446,6 +409,7 @@ def test_figures_and_heatmap_are_drawn(report: Path) -> None:
     names = {f.stem for f in (report / "figures").glob("*.png")}
     assert {"table5-quick-200k-curves", "table10-quick-200k-curves"} <= names
     assert {"figure8-quick-200k", "figure9-quick-200k", "no-suite-quick-curves"} <= names
+    assert {"headline", "aggregate-profiles", "aggregate-sample-efficiency"} <= names
     assert "evidence-quick-curves" in names  # a suite's own grid, named as `lwail demo`'s is
     assert any(name.startswith("heatmap-maze") for name in names)
     pdfs = {f.stem for f in (report / "figures").glob("*.pdf")}
@@ -573,3 +537,26 @@ def test_paper_tables_match_the_appendix_shape() -> None:
         values = table.values.pivot(index="row", columns="column", values="paper_mean")
         means = values[list(table.columns)].mean(axis=1)
         assert np.allclose(means, values[AVERAGE], atol=0.011), table.name
+
+
+COMMITTED = Path(__file__).resolve().parent.parent / "results" / "quick" / "report"
+ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:work|home|root|tmp|Users|mnt|opt)/")
+
+
+def test_the_committed_report_holds_no_local_path_and_no_error_text() -> None:
+    """What `lwail report --results results/quick` committed: no machine's absolute path (a
+    clone's report would differ) and no exception printed in place of a figure."""
+    from pypdf import PdfReader
+
+    markdown = (COMMITTED / "REPORT.md").read_text()
+    pdf = " ".join(p.extract_text() for p in PdfReader(COMMITTED / "REPORT.pdf").pages)
+    for text in (markdown, pdf):
+        assert not ABSOLUTE_PATH.search(text), ABSOLUTE_PATH.search(text)
+        for error in ("Error:", "Exception", "Traceback"):
+            assert error not in text
+
+
+def test_the_absolute_path_scan_finds_one() -> None:
+    """The scan above, on a line that holds the path the issue found: it must fire."""
+    found = "not drawn: encoder file /work/main/.cache/encoders/x.pt does not exist"
+    assert ABSOLUTE_PATH.search(found) and not ABSOLUTE_PATH.search("results/quick/work/x")

@@ -17,6 +17,7 @@ import pandas as pd
 from lwail.errors import choose
 from lwail.paths import PROJECT_ROOT
 from lwail.report import sections as make
+from lwail.report.abstract import front_page
 from lwail.report.cells import FIGURES, cell_matches, one_per_seed, with_settings
 from lwail.report.context import Context, load_context
 from lwail.report.document import Document, Section, Text, write_figures, write_markdown
@@ -101,12 +102,17 @@ def assemble(
     found = [v for v in verdicts(filled, quoted_numbers(paper)) if v.claim.suite in shown]
     curves = make.evaluations(counted(frame), filled)
     experts = make.expert_scores(scores)
-    sections = [Section("How to read this report", [Text(make.HOW_TO_READ)])]
+    sections = [
+        make.verdicts_section(found),
+        Section("How to read this report", [Text(make.HOW_TO_READ)]),
+    ]
     for name in shown:
         if name in paper:
             mine = [v for v in views if v.spec.suite == name]
             claim = [v for v in found if v.claim.suite == name]
             sections.append(make.table_section(paper[name], mine, claim, curves, experts))
+    if len(shown) > 1:
+        sections.append(make.aggregate_section(curves, filled))
     if set(FIGURES) & set(shown):
         claims = [v for v in found if v.claim.suite in FIGURES]
         sections.append(make.pseudo_reward_section(curves, filled, claims, shown))
@@ -115,4 +121,5 @@ def assemble(
         sections.append(make.other_grids_section(scores, frame, context))
     sections.append(make.provenance_section(scores, matches, filled))
     sections += [make.data_section(), make.skipped_section(frame)]
-    return Document(TITLE, make.front_page(frame, scores, found, results), sections)
+    front = front_page(frame, scores, filled, views, found, results)
+    return Document(TITLE, front, sections)

@@ -128,12 +128,20 @@ def run_setting(method: str, scale: str, config: dict[str, Any]) -> dict[str, An
 
 
 @cache
+def any_grid(name: str) -> Any:
+    """A paper grid, or any other suite file by name (the runs' own grids)."""
+    from lwail.experiments.suites import load_suite
+
+    return paper_grids().get(name) or load_suite(name)
+
+
+@cache
 def row_setting(suite: str, label: str, scale: str) -> dict[str, Any] | None:
     """The setting keys' values a suite row asks for at `scale`."""
     from lwail.experiments.registry import all_methods
     from lwail.parsing import typed_overrides
 
-    row = paper_grids()[suite].row(label)
+    row = any_grid(suite).row(label)
     method = all_methods().get(row.method)
     if method is None:
         return None
@@ -158,16 +166,19 @@ def with_settings(scores: pd.DataFrame) -> pd.DataFrame:
     return scores.assign(setting=labels)
 
 
-def cell_matches(scores: pd.DataFrame) -> pd.DataFrame:
-    """One row per (run, paper cell it matches): the run's score columns with `suite` and `row`
-    set to the cell's (a paper table or figure and its row label)."""
+def cell_matches(scores: pd.DataFrame, grids: tuple[str, ...] | None = None) -> pd.DataFrame:
+    """One row per (run, cell it matches): the run's score columns with `suite` and `row` set
+    to the cell's (a paper table or figure, or the suite files named in `grids`, and its row
+    label)."""
     found = []
+    names = tuple(paper_grids()) if grids is None else grids
     for index, run in scores.iterrows():
         setting = run_setting(run["method"], run["scale"], json.loads(run["config"]))
         if setting is None:  # a method this code does not know fills no cell
             continue
         trains = learner(run["method"])
-        for name, grid in paper_grids().items():
+        for name in names:
+            grid = any_grid(name)
             if run["task"] not in grid.tasks:
                 continue
             for row in grid.runnable:

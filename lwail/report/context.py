@@ -21,7 +21,7 @@ from lwail.report.cells import with_settings
 from lwail.report.frame import BATCH_STEPS, counted, final_scores, load_results
 from lwail.report.tables import Budget, budgets, steps_text
 
-MATCH = ["method", "setting", "column"]
+MATCH = ["method", "setting", "task"]
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,9 @@ DATA_FILES = {
     + ", ".join(METRICS),
     "final_scores.csv": f"one row per counted run: its identity, `final` (the mean normalized "
     f"score of its last {FINAL_EVALS} evaluations), `final_step`, `evaluations`, the "
-    "correlations of Figures 8-9 (`r_pseudo_reward`, `r_pseudo_reward_raw`), the expert data's "
+    "correlations of Figures 8-9 after the first critic update (Pearson `r_pseudo_reward`, "
+    "`r_pseudo_reward_raw`; Spearman `rho_pseudo_reward`, `rho_pseudo_reward_raw`), the expert "
+    "data's "
     "own score, commit, host, device and wall time",
     "cells.csv": "one row per paper cell at each budget our runs had: table, row, column, "
     "scale, budget, n (seeds), mean, std, seeds, the paper's mean and std, and whether the "
@@ -28,6 +30,8 @@ FINAL_COLUMNS = [
     "final",
     "r_pseudo_reward",
     "r_pseudo_reward_raw",
+    "rho_pseudo_reward",
+    "rho_pseudo_reward_raw",
     "expert_dataset_id",
     "expert_score",
     "commit",

@@ -19,7 +19,7 @@
                       process holds its folder (`lwail.lock`); "missing" / "unreadable" when it
                       cannot be read
   reason              why the run is not counted; None for a counted run
-  commit, host, platform, device, gpu, torch, python, threads
+  commit, host, cpu, platform, device, gpu, torch, python, threads
                       provenance: config.json's commit (with "-dirty" when tracked files had
                       changed), its machine record, config.device
   wall_s, reused_from status.json's wall time; the folder a runner copied the run from (a copy
@@ -79,6 +79,7 @@ RUN_COLUMNS = (
     "reason",
     "commit",
     "host",
+    "cpu",
     "platform",
     "device",
     "gpu",
@@ -108,8 +109,9 @@ FINAL_EVALS = 3
 one definition the report, results/quick/README.md and bench/quick_summary.py share (a single
 evaluation swings by tens of points at one seed)."""
 CORRELATED = ("pseudo_reward", "pseudo_reward_raw")
-"""Curve columns whose Pearson r with the true reward per step, over a run's evaluations,
-`final_scores` gives as `r_<column>` (Figures 8 and 9)."""
+"""Curve columns whose Pearson r and Spearman rho with the true reward per step, over a run's
+evaluations after its first critic update, `final_scores` gives as `r_<column>` and
+`rho_<column>` (Figures 8 and 9)."""
 
 
 class Unreadable(Exception):
@@ -228,6 +230,7 @@ def describe(folder: Path) -> dict[str, Any]:
         "expert_dataset": config.get("expert_dataset"),
         "commit": record.get("commit"),
         "host": machine.get("host"),
+        "cpu": machine.get("cpu"),
         "platform": machine.get("platform"),
         "device": config.get("device"),
         "gpu": machine.get("cuda"),
@@ -331,16 +334,32 @@ def final_scores(frame: pd.DataFrame) -> pd.DataFrame:
         }
     )
     for column in CORRELATED:
-        r = {run: correlation(curve, column) for run, curve in by_run}
-        scores[f"r_{column}"] = pd.Series(r, dtype="float64")
+        for kind, prefix in (("pearson", "r"), ("spearman", "rho")):
+            values = {run: correlation(curve, column, kind) for run, curve in by_run}
+            scores[f"{prefix}_{column}"] = pd.Series(values, dtype="float64")
     info = runs.drop_duplicates("run").set_index("run")[list(RUN_COLUMNS[1:])]
     return info.join(scores).reset_index()
 
 
-def correlation(curve: pd.DataFrame, column: str) -> float:
-    """Pearson r of `column` with the true reward per step over one run's evaluations; NaN
-    below 3 evaluations that log both, or when either is constant."""
-    both = curve[[column, "true_reward_per_step"]].dropna()
+def after_first_update(curve: pd.DataFrame) -> pd.DataFrame:
+    """A run's evaluations after its critic's first update: the step-0 evaluation (and any
+    before config.learning_starts) scores an untrained critic, whose pseudo-reward sits near
+    sigmoid(0) = 0.5 whatever the agent does, and alone can make or break a correlation."""
+    first = 0
+    if "config" in curve.columns and len(curve):
+        starts = json.loads(curve["config"].iloc[0]).get("learning_starts")
+        first = starts if isinstance(starts, int | float) else 0
+    return curve[curve["step"] > first]
+
+
+def correlation(curve: pd.DataFrame, column: str, kind: str = "pearson") -> float:
+    """Pearson r (or Spearman rho, `kind`) of `column` with the true reward per step over one
+    run's evaluations after its first critic update (`after_first_update`); NaN below 3
+    evaluations that log both, or when either is constant."""
+    from scipy.stats import pearsonr, spearmanr
+
+    both = after_first_update(curve)[[column, "true_reward_per_step"]].dropna()
     if len(both) < 3 or (both.std() == 0).any():
         return float("nan")
-    return float(np.corrcoef(both[column], both["true_reward_per_step"])[0, 1])
+    test = pearsonr if kind == "pearson" else spearmanr
+    return float(test(both[column], both["true_reward_per_step"]).statistic)

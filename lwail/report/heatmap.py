@@ -6,7 +6,8 @@ The folder of an LWAIL run on a maze2d task holds `critic.pt`, written as
 (`lwail.rl.rewards.WassersteinReward`) and read back with `weights_only=True`. The critic is
 rebuilt from config.json's `config`: `critic.hidden` and `critic.input_form`, and its encoder from
 `config.encoder_path` (the phi file the run used, `auto` resolved) if present, else
-`config.encoder` when that is `none` or a file path.
+`config.encoder` when that is `none` or a file path, found in this repository
+(`repository_path`: committed or bundled files only), so that every clone draws the same map.
 
 Each grid point (x, y) is scored as a ball at rest there, s = s' = (x, y, 0, 0):
 reward = sigmoid(-f(phi(s), phi(s'))), through `lwail.rl.critic.pseudo_reward`. The critic's input
@@ -41,6 +42,49 @@ def maze_of(task: str) -> str | None:
     return found.env_id.removeprefix("PointMaze_").rsplit("-v", 1)[0]  # PointMaze_Medium-v3
 
 
+class NotDrawable(Exception):
+    """Why a heat map cannot be drawn from what the repository holds: one line, with no local
+    path."""
+
+
+def repository_path(recorded: str) -> Path | None:
+    """The file in this repository that a recorded path names, wherever the run was made: the
+    longest tail of its parts that is a file here and that git tracks (a committed or bundled
+    file, so that a fresh clone draws the same map; an ignored cache does not count)."""
+    import subprocess
+
+    from lwail.paths import PROJECT_ROOT
+
+    parts = Path(recorded).parts
+    for start in range(1, len(parts)):
+        candidate = PROJECT_ROOT.joinpath(*parts[start:])
+        if not candidate.is_file():
+            continue
+        relative = candidate.relative_to(PROJECT_ROOT).as_posix()
+        try:
+            listed = subprocess.run(
+                ["git", "ls-files", "--error-unmatch", relative],
+                cwd=PROJECT_ROOT,
+                capture_output=True,
+                timeout=5,
+            )
+        except (OSError, subprocess.SubprocessError):
+            return candidate  # not a git checkout: what is there is what there is
+        if listed.returncode == 0:
+            return candidate
+    return None
+
+
+def short_path(recorded: str) -> str:
+    """A recorded path from its `.cache`, `encoders` or `results` folder on (no machine's
+    local path): '.cache/encoders/maze2d-medium-dense/icvf-....pt'."""
+    parts = Path(recorded).parts
+    for index, part in enumerate(parts):
+        if part in (".cache", "encoders", "results"):
+            return "/".join(parts[index:])
+    return parts[-1]
+
+
 def _encoder(config: dict[str, Any]) -> Any:
     from lwail.rl.encoders import Identity
     from lwail.rl.icvf import load_encoder
@@ -49,8 +93,14 @@ def _encoder(config: dict[str, Any]) -> Any:
     if name == "none":
         return Identity(OBS_DIM)
     if not name or name == "auto":
-        raise ValueError("config.json records encoder 'auto' but no encoder_path")
-    return load_encoder(name, OBS_DIM)
+        raise NotDrawable("its config.json records encoder 'auto' but not the file it used")
+    found = repository_path(name)
+    if found is None:
+        raise NotDrawable(
+            f"the ICVF encoder it used, `{short_path(name)}`, is not in the repository "
+            "(neither committed nor bundled under encoders/)"
+        )
+    return load_encoder(found, OBS_DIM)
 
 
 def critic_reward(run_dir: Path) -> Callable[[np.ndarray], np.ndarray]:

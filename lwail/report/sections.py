@@ -7,20 +7,27 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pandas as pd
 
-from lwail.paths import PROJECT_ROOT
 from lwail.report import provenance
-from lwail.report.cells import FIGURES, paper_grids
+from lwail.report.cells import FIGURES, cell_matches, one_per_seed, paper_grids
 from lwail.report.context import Context, after_budget, longer_runs
 from lwail.report.document import Block, Plot, Section, Table, Text
 from lwail.report.export import DATA_FILES
 from lwail.report.figures import learning_curves, pseudo_reward_figure, reward_heatmap
 from lwail.report.frame import FINAL_EVALS, NO_SUITE, counted, skipped
-from lwail.report.heatmap import CRITIC_FILE, ExpertPath, critic_reward, expert_path, maze_of
+from lwail.report.heatmap import (
+    CRITIC_FILE,
+    ExpertPath,
+    NotDrawable,
+    critic_reward,
+    expert_path,
+    maze_of,
+)
 from lwail.report.paper import PaperTable
 from lwail.report.stats import CONFIDENCE, MIN_SEEDS
 from lwail.report.tables import (
@@ -36,7 +43,6 @@ from lwail.report.tables import (
     iqm_grid,
     paper_spec,
     runs_spec,
-    steps_text,
     table_cells,
 )
 from lwail.report.verdicts import CLAIMS, CRITERION, Claim, Verdict, budget_text
@@ -95,36 +101,14 @@ def expert_scores(scores: pd.DataFrame) -> dict[str, float]:
     return recorded.groupby("column")["expert_score"].median().astype(float).to_dict()
 
 
-def front_page(
-    frame: pd.DataFrame, scores: pd.DataFrame, found: list[Verdict], results: Path
-) -> list[Block]:
-    folders = frame["run"].nunique()
-    if results.resolve().is_relative_to(PROJECT_ROOT):  # no local path in a committed report
-        results = results.resolve().relative_to(PROJECT_ROOT)
-    counts = {b: len(at_budget(scores, b)) for b in budgets(scores)}
-    at = [f"{b} ({n} run{'s' if n > 1 else ''})" for b, n in counts.items()]
-    summary = (
-        f"Made by `lwail report` from `{results}`: {folders} run folders, {len(scores)} "
-        f"counted, {folders - len(scores)} not counted (listed at the end). Our runs ran at: "
-        f"{'; '.join(at) or 'none yet'}. The paper's numbers are after {steps_text(PAPER_STEPS)} "
-        "env steps and 5 seeds; where ours ran for fewer steps, a cell sets the two side by "
-        f"side without a difference. {FINAL}"
-    )
-    rows = [
-        [
-            [f"{v.claim.title}: {v.claim.text}"],
-            [f"**{v.verdict}**"],
-            [budget_text(v.budget)],
-            [f"{o.comparison}: {o.brief}" for o in v.outcomes] or ["no run fills its cells"],
-        ]
-        for v in found
-    ]
-    grid = Grid(["the paper's claim", "ours", "at", "comparisons"], rows)
-    return [
-        Text(summary),
-        Table("Verdicts: the paper's claims, and what our runs say", grid),
-        Text(f"Criterion. {CRITERION}"),
-    ]
+def verdicts_section(found: list[Verdict]) -> Section:
+    """Every comparison of every claim, with what it rests on, and the criterion."""
+    blocks: list[Block] = [Text(f"**Criterion.** {CRITERION}")]
+    if any(v.outcomes for v in found):
+        blocks.append(
+            Table("Each comparison: n, each task's sign, the interval", verdict_grid(found))
+        )
+    return Section("Verdicts, comparison by comparison", blocks)
 
 
 def _without_runs(columns: tuple[str, ...], runs: pd.DataFrame) -> str:
@@ -191,8 +175,9 @@ def table_section(
 
 PSEUDO_FIGURES = {
     "figure8": (
-        "LWAIL's pseudo-reward with the sigmoid, sigmoid(-f), and without, -f (blue), against "
-        "the true reward per step (gray, dashed), at each evaluation",
+        "LWAIL's pseudo-reward with the sigmoid, sigmoid(-f), and without, -f (blue, left "
+        "axis), against the true reward per step (gray, dashed, right axis) at each "
+        "evaluation",
         (
             ("with sigmoid", "LWAIL", "pseudo_reward"),
             ("without sigmoid", "LWAIL", "pseudo_reward_raw"),
@@ -228,8 +213,11 @@ def pseudo_reward_section(
             verdict = next(v.verdict for v in found if v.claim.suite == name and v.budget == budget)
             title = f"{claims[name].title}, {budget}"
             caption = (
-                f"{title}: {what}; r: each seed's Pearson correlation of the two over training. "
-                f"An empty panel: no run of that variant yet. Verdict: {verdict}."
+                f"{title}: {what}. r, \u03c1: each seed's Pearson and Spearman correlation of "
+                "the two over its evaluations after the first critic update (the step-0 "
+                "evaluation, before any update, with a pseudo-reward near 0.5, is left out of "
+                "them, though drawn). An empty panel: no run of that variant yet. "
+                f"Verdict: {verdict}."
             )
             figure = pseudo_reward_figure(drawn, _tasks(runs), title)
             plot = slug(f"{name}-{budget.scale}-{budget.short}")
@@ -238,9 +226,64 @@ def pseudo_reward_section(
         section.blocks.append(Text("Not drawn yet: no complete run fills their cells."))
     else:
         mine = filled[filled["suite"].isin(names)]
-        section.blocks.append(Table("Each run's correlation with the true reward", r_grid(mine)))
+        caption = (
+            "Each run's correlation with the true reward per step, over its evaluations after "
+            "the first critic update (step 0 left out)"
+        )
+        section.blocks.append(Table(caption, r_grid(mine)))
     if any(v.outcomes for v in found):
         section.blocks.append(Table("The figures' comparisons", verdict_grid(found)))
+    return section
+
+
+def aggregate_section(curves: pd.DataFrame, filled: pd.DataFrame) -> Section:
+    """rliable's figures for the paper's main comparisons (`lwail.report.aggregate`), on the
+    tasks every one of their rows has runs on, at the first budget that has them."""
+    from lwail.report import aggregate
+
+    section = Section("Aggregate figures: score distributions, P(A > B), sample efficiency")
+    here = budgets(filled)
+    rows = aggregate.main_rows(at_budget(filled, here[0])) if here else {}
+    tasks = aggregate.common_tasks(rows)
+    if not tasks:
+        section.blocks.append(Text("Not drawn: no task has runs of all the main rows."))
+        return section
+    seeds = min(len(g) for r in rows.values() for g in aggregate.task_groups(r, tasks))
+    on = (
+        f"Tasks {', '.join(tasks)}, {here[0]}; the rows of Tables 5, 7 and 8 that have runs "
+        f"there ({', '.join(rows)}); the fewest seeds a task of a row: {seeds}. Bands: "
+        f"{CONFIDENCE:.0%} stratified bootstrap (each task's runs resampled on their own); a "
+        "task with one seed adds no width, so at one seed a task a band is the point itself "
+        "and nothing can be read from the gaps between rows."
+    )
+    section.blocks.append(Text(on))
+    evaluations = curves[curves["run"].isin(set(filled["run"]))].drop_duplicates(["run", "step"])
+    section.blocks.append(
+        Plot(
+            "aggregate-profiles",
+            "Score distributions (performance profiles): the share of each row's runs above "
+            "each normalized score, averaged over tasks. " + on,
+            aggregate.profiles_figure(rows, tasks),
+        )
+    )
+    poi = aggregate.improvement_figure(rows, tasks)
+    if poi is not None:
+        section.blocks.append(
+            Plot(
+                "aggregate-improvement",
+                "Probability of improvement P(LWAIL > B), averaged over tasks (rliable's): "
+                "0.5 is a tie. Hollow: no interval (a task with fewer than 2 seeds on a side).",
+                poi,
+            )
+        )
+    section.blocks.append(
+        Plot(
+            "aggregate-sample-efficiency",
+            "Sample efficiency: the IQM over tasks and runs of each row's normalized score at "
+            f"every {aggregate.STEP_GRID // 1000}k env steps. " + on,
+            aggregate.efficiency_figure(evaluations, rows, tasks),
+        )
+    )
     return section
 
 
@@ -249,14 +292,21 @@ def _tasks(runs: pd.DataFrame) -> list[str]:
 
 
 def r_grid(filled: pd.DataFrame) -> Grid:
-    """Per run in Figures 8-9: Pearson r of its pseudo-reward, with and without the sigmoid,
-    with the true reward per step over its evaluations (`frame.final_scores`)."""
+    """Per run in Figures 8-9: Pearson r and Spearman rho of its pseudo-reward, with and
+    without the sigmoid, with the true reward per step over its evaluations after the first
+    critic update (`frame.final_scores`)."""
     rows = []
     for run in filled.sort_values(["suite", "row", "run"]).itertuples():
-        r = [run.r_pseudo_reward, run.r_pseudo_reward_raw]
-        shown = ["n/a" if pd.isna(x) else f"{x:.2f}" for x in r]
+        both = [
+            run.r_pseudo_reward,
+            run.rho_pseudo_reward,
+            run.r_pseudo_reward_raw,
+            run.rho_pseudo_reward_raw,
+        ]
+        shown = ["n/a" if pd.isna(x) else f"{x:.2f}" for x in both]
         rows.append([[run.suite], [run.row], [run.run], [str(run.seed)], *([x] for x in shown)])
-    return Grid(["figure", "row", "run", "seed", "r, sigmoid(-f)", "r, -f"], rows)
+    header = ["figure", "row", "run", "seed", "r, sigmoid(-f)", "\u03c1, sigmoid(-f)", "r, -f"]
+    return Grid([*header, "\u03c1, -f"], rows)
 
 
 def heatmap_section(scores: pd.DataFrame, results: Path) -> Section:
@@ -291,12 +341,12 @@ def heatmap_section(scores: pd.DataFrame, results: Path) -> Section:
         title = f"{run.task}: {run.method}, seed {run.seed}"  # the caption names the folder
         try:
             reward = critic_reward(results / run.run)
-            path = expert_path(config)
-            paths = path.paths if isinstance(path, ExpertPath) else []
-            figure = reward_heatmap(reward, _layout(run.task), title, paths)
-        except Exception as exc:  # an unreadable critic.pt or dataset: report it, keep going
-            section.blocks.append(Text(f"`{run.run}`: not drawn: {type(exc).__name__}: {exc}"))
+        except NotDrawable as why:  # what the repository lacks: said in one line
+            section.blocks.append(Text(f"`{run.run}`: the heat map is not drawn: {why}."))
             continue
+        path = expert_path(config)
+        paths = path.paths if isinstance(path, ExpertPath) else []
+        figure = reward_heatmap(reward, _layout(run.task), title, paths)
         if isinstance(path, ExpertPath):
             expert = (
                 f"White: the expert path, {path.source}; its consecutive states are "
@@ -316,42 +366,72 @@ def _layout(task: str) -> Layout:
     return layout(maze_of(task))
 
 
+def own_grids(scores: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame]]:
+    """The runs' own grids that are not the paper's, as (name, title, final scores with `row`
+    and `column`): each suite file a run's labels name, filled as paper cells are, by config
+    (`cells.cell_matches`: whichever command made a run), one run per seed; then the runs that
+    no grid takes and no paper table's suite made, by method and setting. Columns are tasks,
+    not the paper's columns: `ant` (105 dims) and `ant-no-contacts` (27) are apart."""
+    from lwail.experiments.suites import suite_names
+
+    by_task = scores.assign(column=scores["task"])
+    names = tuple(sorted(set(scores["suite"]) - set(paper_grids()) - {NO_SUITE}))
+    names = tuple(n for n in names if n in suite_names())
+    filled = one_per_seed(cell_matches(by_task, names)) if names else by_task.iloc[:0]
+    grids = []
+    for name in names:
+        mine = filled[filled["suite"] == name]
+        seeds = mine.groupby(["row", "column"])["seed"].nunique()
+        many = f"{seeds.min()}" if seeds.min() == seeds.max() else f"{seeds.min()}-{seeds.max()}"
+        title = (
+            f"Suite {name}: {mine['row'].nunique()} rows on {mine['column'].nunique()} tasks, "
+            f"{many} seed{'s' if seeds.max() > 1 else ''} a cell"
+        )
+        grids.append((name, title, mine))
+    unplaced = ~scores["run"].isin(filled["run"]) & ~scores["suite"].isin(paper_grids())
+    rest = by_task[unplaced]
+    if not rest.empty:
+        title = "Runs that no grid takes, by method and setting"
+        grids.append((NO_SUITE, title, rest.assign(row=rest["setting"])))
+    return grids
+
+
 def other_grids_section(
     scores: pd.DataFrame, frame: pd.DataFrame, context: Context | None = None
 ) -> Section:
-    """The runs' own grids that are not the paper's (a suite file's rows by label, or runs
-    without a suite by method and setting), with learning curves per task; with a `context`,
-    its longer runs of the same rows behind the curves, and what they show after the grid's
-    budget for the suite's first row."""
-    from lwail.experiments.suites import load_suite, suite_names
+    """The runs' own grids (`own_grids`), with learning curves per task; with a `context`, its
+    longer runs of the same rows behind the curves, and what they show after the grid's budget
+    for the suite's first row."""
+    from lwail.experiments.suites import load_suite
 
-    section = Section("Our other grids: every run by its own suite")
-    names = sorted(set(scores["suite"]) - set(paper_grids()) - {NO_SUITE})
-    grids = [(name, scores[scores["suite"] == name]) for name in names]
-    unlabelled = scores[scores["suite"] == NO_SUITE]
-    if not unlabelled.empty:
-        grids.append((NO_SUITE, unlabelled.assign(row=unlabelled["setting"])))
+    section = Section("Our other grids: every run by the suite it matches")
     runs = counted(frame)
-    experts = expert_scores(scores)
-    for name, mine in grids:
-        suite = load_suite(name) if name in suite_names() else None
-        title = suite.title if suite else f"Suite {name}"
-        if name == NO_SUITE:
-            title = "Runs made outside a suite, by method and setting"
+    experts = expert_scores(scores.assign(column=scores["task"]))
+    grids = own_grids(scores)
+    for name, title, mine in grids:
+        suite = load_suite(name) if name != NO_SUITE else None
         spec = runs_spec(name, title, mine)
+        if suite is not None:
+            present = [r.label for r in suite.rows if r.label in set(mine["row"])]
+            tasks = [t for t in suite.tasks if t in set(mine["column"])]
+            spec = replace(spec, rows=tuple(present), columns=tuple(tasks))
         here_budgets = budgets(mine)
         for budget in here_budgets:
             here = at_budget(mine, budget)
             caption = f"{title}: final scores, {budget}"
             section.blocks.append(Table(caption, cells_grid(table_cells(here, spec), spec, budget)))
-            curves = runs.drop(columns="row").merge(here[["run", "row"]], on="run")
+            curves = runs.drop(columns=["row", "column"]).merge(
+                here[["run", "row", "column"]], on="run"
+            )
             longer = longer_runs(context.frame, here, budget) if context else None
-            short = f"{name if name != NO_SUITE else 'outside a suite'}, {budget}"
+            if longer is not None:
+                longer = longer.assign(column=longer["task"])
+            short = f"{name if name != NO_SUITE else 'no grid'}, {budget}"
             figure = learning_curves(curves, spec.rows, spec.columns, short, None, experts, longer)
             plot = (
                 f"{title}: normalized score over training, {budget}: each seed drawn where a "
                 f"task has fewer than {MIN_SEEDS}, else mean ± std; dotted: the expert data's "
-                "own score."
+                "own score, where a row imitates."
             )
             if context and longer is not None and not longer.empty:
                 plot += (

@@ -11,8 +11,10 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.stats import trim_mean
@@ -72,3 +74,103 @@ def aggregate(groups: Sequence[np.ndarray]) -> Aggregate:
         return Aggregate(value, name, runs, len(groups), None, None)
     value, low, high = iqm_interval(groups)
     return Aggregate(value, name, runs, len(groups), low, high)
+
+
+MARGIN = 5.0
+"""The equivalence margin, in D4RL-normalized points: a "does not beat" claim is supported when
+the whole interval of A - B lies below it (A is not better by a margin that matters), and
+contradicted when the whole interval lies above it."""
+POWER_Z = 2.8
+"""z(0.975) + z(0.80): a difference of 2.8 standard errors is found 80% of the time by a
+two-sided 95% interval (the usual minimum detectable effect)."""
+
+
+def _iqm(samples: Sequence[np.ndarray], axis: int = -1) -> np.ndarray:
+    """The IQM of the samples pooled along `axis` (scipy.stats.bootstrap's vectorized form)."""
+    return trim_mean(np.concatenate(samples, axis=axis), TRIM, axis=axis)
+
+
+def _improvement(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """rliable's P(X_a > X_b) on one task: the share of (a run, b run) pairs that a wins, ties
+    counting half; `a` (..., n), `b` (..., m)."""
+    x, y = a[..., :, None], b[..., None, :]
+    return ((x > y) + 0.5 * (x == y)).mean(axis=(-2, -1))
+
+
+@dataclass(frozen=True)
+class Difference:
+    """IQM(A) - IQM(B) over tasks with its stratified-bootstrap interval, rliable's average
+    probability of improvement P(A > B) with its interval, and the smallest difference these
+    runs could detect."""
+
+    value: float
+    low: float
+    high: float
+    detectable: float
+    """POWER_Z bootstrap standard errors of the difference."""
+    improvement: float | None
+    improvement_low: float | None
+    improvement_high: float | None
+    """None against a fixed number."""
+
+
+def difference(
+    mine: Sequence[np.ndarray],
+    theirs: Sequence[np.ndarray] | float,
+    reps: int = BOOTSTRAP_REPS,
+    seed: int = 0,
+) -> Difference:
+    """A's and B's run scores per task (the same tasks, in the same order, at least 2 runs
+    each), or B a fixed number. The two sides are independent runs, so each task's runs of each
+    side are resampled on their own (rliable's stratified bootstrap; `scipy.stats.bootstrap`
+    with one sample per task and side). Each side keeps the seeds all its tasks have, so that
+    every task weighs the same."""
+    from scipy.stats import bootstrap
+
+    tasks = len(mine)
+    mine = [g[: min(len(x) for x in mine)] for g in mine]
+    settings = {
+        "n_resamples": reps,
+        "vectorized": True,
+        "method": "percentile",
+        "confidence_level": CONFIDENCE,
+        "rng": np.random.default_rng(seed),
+    }
+    if not isinstance(theirs, Sequence):
+        fixed = float(theirs)
+        shift = bootstrap(mine, lambda *a, axis: _iqm(a, axis) - fixed, **settings)
+        point = float(_iqm(mine)) - fixed
+        return _difference(point, shift, None)
+    theirs = [g[: min(len(x) for x in theirs)] for g in theirs]
+    samples = [*mine, *theirs]
+
+    def gap(*s: np.ndarray, axis: int) -> np.ndarray:
+        return _iqm(s[:tasks], axis) - _iqm(s[tasks:], axis)
+
+    def wins(*s: np.ndarray, axis: int) -> np.ndarray:
+        per_task = [_improvement(s[i], s[tasks + i]) for i in range(tasks)]
+        return np.mean(per_task, axis=0)
+
+    shift = bootstrap(samples, gap, **settings)
+    improvement = bootstrap(samples, wins, **settings)
+    point = float(_iqm(mine)) - float(_iqm(theirs))
+    wins_point = float(np.mean([_improvement(a, b) for a, b in zip(mine, theirs, strict=True)]))
+    return _difference(point, shift, (wins_point, improvement))
+
+
+def _difference(point: float, shift: Any, improvement: tuple[float, Any] | None) -> Difference:
+    low, high = shift.confidence_interval
+    detectable = POWER_Z * float(shift.standard_error)
+    if improvement is None:
+        return Difference(point, float(low), float(high), detectable, None, None, None)
+    value, result = improvement
+    p_low, p_high = result.confidence_interval
+    return Difference(
+        point, float(low), float(high), detectable, value, float(p_low), float(p_high)
+    )
+
+
+def seeds_to_detect(seeds: int, detectable: float, target: float) -> int:
+    """Seeds a task (on each side) for the detectable difference to shrink to `target`: the
+    standard error falls as 1/sqrt(seeds)."""
+    return max(seeds, math.ceil(seeds * (detectable / target) ** 2))

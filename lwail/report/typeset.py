@@ -115,12 +115,14 @@ def _plot(plot: Plot) -> str:
 
 
 def source(document: Document) -> str:
-    """The Typst source: title page (title, summary, verdicts), contents, the sections."""
+    """The Typst source: page 1 (title and abstract), then the contents with the sections
+    following on the same page."""
     parts = [PREAMBLE.format(title=_string(document.title))]
     title = _string(document.title)
     parts.append(f'#align(center, text(size: 18pt, weight: "bold", {title}))')
-    parts += [_block(b) for b in document.front]
-    parts.append("#pagebreak()\n#outline(depth: 1)\n#pagebreak()")
+    front = "\n\n".join(_block(b) for b in document.front)
+    parts.append(f"#[\n#set text(size: 8pt)\n{front}\n]")  # page 1 holds the abstract
+    parts.append("#pagebreak()\n#outline(depth: 1)")  # the sections follow on its page
     for section in document.sections:
         parts.append(f"#heading(level: 1, {_string(section.title)})")
         parts += [_block(b) for b in section.blocks]

@@ -12,20 +12,37 @@ import numpy as np
 import pandas as pd
 
 from lwail.report.paper import PaperTable
-from lwail.report.stats import CONFIDENCE, MIN_SEEDS, Aggregate, aggregate
+from lwail.report.stats import (
+    CONFIDENCE,
+    MARGIN,
+    MIN_SEEDS,
+    POWER_Z,
+    Difference,
+    difference,
+    seeds_to_detect,
+)
 from lwail.report.tables import Budget, at_budget, budgets, steps_text
 
-HOLDS, FAILS, FEW, UNTESTED = "holds", "does not hold", "too few seeds to say", "untested"
-VERDICTS = (HOLDS, UNTESTED, FEW, FAILS)
+SUPPORTED, CONTRADICTED, INCONCLUSIVE = "supported", "contradicted", "inconclusive"
+FEW, UNTESTED = "too few seeds to decide", "untested"
+VERDICTS = (SUPPORTED, UNTESTED, INCONCLUSIVE, FEW, CONTRADICTED)
 """From the strongest to the weakest: a claim takes the weakest of its comparisons'."""
 CRITERION = (
-    f"A comparison uses the tasks where both sides have runs. With at least {MIN_SEEDS} seeds "
-    "in every such task on both sides, \u201cA beats B\u201d holds when A's IQM "
-    f"{CONFIDENCE:.0%} interval (stratified bootstrap) lies wholly above B's, and \u201cA does "
-    f"not beat B\u201d holds unless it does. Below {MIN_SEEDS} seeds the verdict is \u201ctoo "
-    "few seeds to say\u201d and only the direction is given. No runs on a side, or a number "
-    "the paper quotes at 1M steps against ours at fewer: \u201cuntested\u201d. A claim takes "
-    "the weakest verdict of its comparisons."
+    "A comparison uses the tasks where both sides have runs, and rests on the difference "
+    f"A - B of the two sides' IQMs over those tasks, with its {CONFIDENCE:.0%} interval from "
+    "rliable's stratified bootstrap (each task's runs of each side resampled on their own). "
+    "\u201cA beats B\u201d is supported when the whole interval lies above 0, contradicted "
+    "when it lies at or below 0, else inconclusive. \u201cA does not beat B\u201d is a claim "
+    f"that A is not better by more than the equivalence margin of {MARGIN:g} normalized points: "
+    f"supported when the whole interval lies below +{MARGIN:g}, contradicted when it lies "
+    f"above, else inconclusive. Overlapping intervals are never read as evidence of no "
+    f"difference. Beside it: the probability of improvement P(A > B) with its interval, and "
+    f"the smallest difference the runs could detect ({POWER_Z:g} bootstrap standard errors: "
+    f"found 80% of the time). Below {MIN_SEEDS} seeds a task on either side there is no "
+    "aggregate and no direction: \u201ctoo few seeds to decide\u201d, with each task's sign "
+    "of A - B alone. No runs on a side, or a number the paper quotes at 1M steps against ours "
+    "at fewer: \u201cuntested\u201d. A claim takes the weakest verdict of its comparisons "
+    f"(from the strongest: {', '.join(VERDICTS)})."
 )
 
 
@@ -142,13 +159,17 @@ class Outcome:
     """'LWAIL beats CURL'."""
     verdict: str
     detail: str
-    direction: str = ""
-    """Below MIN_SEEDS seeds: whether the direction 'agrees' or 'disagrees' with the claim."""
+    signs: str = ""
+    """Each task's sign of A - B: 'hopper +, ant -'."""
+    seeds: tuple[int, int] | None = None
+    """The fewest seeds a task on each side."""
 
     @property
     def brief(self) -> str:
-        """'too few seeds to say (direction agrees)'."""
-        return self.verdict + (f" (direction {self.direction})" if self.direction else "")
+        """'too few seeds to decide (n = 1; hopper +, ant -)'."""
+        if self.verdict != FEW or self.seeds is None:
+            return self.verdict
+        return f"{self.verdict} (n = {min(self.seeds)}; {self.signs})"
 
 
 @dataclass(frozen=True)
@@ -173,56 +194,87 @@ def _groups(runs: pd.DataFrame, side: Side) -> dict[str, np.ndarray]:
     return {c: g.to_numpy(dtype=float) for c, g in mine.groupby("column")[side.metric]}
 
 
-def _show(agg: Aggregate) -> str:
-    if agg.has_interval:
-        return f"IQM {agg.value:.2f} [{agg.low:.2f}, {agg.high:.2f}]"
-    return f"{agg.value:.2f}" + (" (mean)" if agg.name == "mean" else " (IQM)")
+def task_signs(mine: dict[str, np.ndarray], theirs: dict[str, np.ndarray] | float) -> str:
+    """Each task's sign of mean(A) - mean(B), with the difference: 'hopper + (70.1)'."""
+    parts = []
+    for column in mine:
+        other = theirs if isinstance(theirs, float) else float(np.mean(theirs[column]))
+        gap = float(np.mean(mine[column])) - other
+        sign = "+" if gap > 0 else "\u2212" if gap < 0 else "0"
+        parts.append(f"{column} {sign}{abs(gap):.1f}")
+    return ", ".join(parts)
+
+
+def decide(gap: Difference, beats: bool) -> str:
+    """A claim's verdict from the interval of A - B (CRITERION)."""
+    if beats:
+        if gap.low > 0:
+            return SUPPORTED
+        return CONTRADICTED if gap.high <= 0 else INCONCLUSIVE
+    if gap.high < MARGIN:
+        return SUPPORTED
+    return CONTRADICTED if gap.low > MARGIN else INCONCLUSIVE
+
+
+def _interval_text(gap: Difference, metric: str, seeds: int) -> str:
+    """'A - B = +49.8 [48.5, 51.0]; P(A > B) = 1.00 [1.00, 1.00]; detectable: 1.8; ...'."""
+    parts = [f"A \u2212 B = {gap.value:+.2f} [{gap.low:+.2f}, {gap.high:+.2f}]"]
+    if gap.improvement is not None:
+        parts.append(
+            f"P(A > B) = {gap.improvement:.2f} [{gap.improvement_low:.2f}, "
+            f"{gap.improvement_high:.2f}]"
+        )
+    parts.append(f"smallest detectable difference {gap.detectable:.2f}")
+    if metric == "final" and gap.detectable > MARGIN:
+        needed = seeds_to_detect(seeds, gap.detectable, MARGIN)
+        parts.append(f"about {needed} seeds a task would detect {MARGIN:g} points")
+    return "; ".join(parts)
 
 
 def judge(
     comparison: Comparison, runs: pd.DataFrame, budget: Budget, quoted: dict[str, float]
 ) -> Outcome:
-    """One comparison on the runs of the claim's table at `budget` (columns row, column and
-    the metrics). `quoted`: the paper's numbers of its rows that nothing here runs."""
+    """One comparison on the runs of the claim's table at `budget` (columns row, column, seed
+    and the metrics). `quoted`: the paper's numbers of its rows that nothing here runs."""
     a, b = comparison.a, comparison.b
     b_name = b.name if isinstance(b, Side) else f"{b:g}"
     said = f"{a.name} {'beats' if comparison.beats else 'does not beat'} {b_name}"
 
-    def outcome(verdict: str, detail: str, direction: str = "") -> Outcome:
-        return Outcome(said, verdict, detail, direction)
-
     if isinstance(b, Side) and b.row in quoted:
         if not budget.comparable:
             why = f"{b.name}'s {quoted[b.row]:.2f} is quoted at 1M steps; ours ran {budget.short}"
-            return outcome(UNTESTED, why)
+            return Outcome(said, UNTESTED, why)
         b = quoted[b.row]
     mine = _groups(runs, a)
     if not mine:
-        return outcome(UNTESTED, f"no runs of {a.name}")
-    theirs = _groups(runs, b) if isinstance(b, Side) else dict.fromkeys(mine, np.array([]))
-    if isinstance(b, Side) and not theirs:
-        return outcome(UNTESTED, f"no runs of {b.name}")
-    columns = sorted(set(mine) & set(theirs))
-    if not columns:
-        return outcome(UNTESTED, f"no task with runs of both {a.name} and {b_name}")
-    ours = aggregate([mine[c] for c in columns])
-    seeds = min(len(mine[c]) for c in columns)
+        return Outcome(said, UNTESTED, f"no runs of {a.name}")
+    theirs: dict[str, np.ndarray] | float
     if isinstance(b, Side):
-        other = aggregate([theirs[c] for c in columns])
-        b_value, b_high, b_text = other.value, other.high, f"{b.name} {_show(other)}"
-        seeds = min(seeds, *(len(theirs[c]) for c in columns))
+        theirs = _groups(runs, b)
+        if not theirs:
+            return Outcome(said, UNTESTED, f"no runs of {b.name}")
+        columns = [c for c in sorted(mine) if c in theirs]
+        if not columns:
+            return Outcome(said, UNTESTED, f"no task with runs of both {a.name} and {b_name}")
+        theirs = {c: theirs[c] for c in columns}
+        seeds = (min(len(mine[c]) for c in columns), min(len(theirs[c]) for c in columns))
     else:
-        b_value, b_high, b_text = b, b, f"{b:g}"
-    relation = ">" if ours.value > b_value else "≤"
-    values = f"{a.name} {_show(ours)} {relation} {b_text} on {', '.join(columns)}"
-    if seeds < MIN_SEEDS or ours.low is None or b_high is None:
-        direction = "agrees" if (ours.value > b_value) == comparison.beats else "disagrees"
-        plural = "s" if seeds > 1 else ""
-        return outcome(FEW, f"{values} ({seeds} seed{plural})", direction)
-    above = ours.low > b_high
-    holds = above if comparison.beats else not above
-    intervals = "separate" if above else "overlap"
-    return outcome(HOLDS if holds else FAILS, f"{values}: intervals {intervals}")
+        theirs, columns = float(b), sorted(mine)
+        seeds = (min(len(mine[c]) for c in columns),) * 2
+    mine = {c: mine[c] for c in columns}
+    signs = task_signs(mine, theirs)
+    sides = f"A = {a.name}, B = {b_name}; n = {seeds[0]} vs {seeds[1]} seeds a task"
+    if min(seeds) < MIN_SEEDS:
+        detail = (
+            f"{sides}. No aggregate and no direction below {MIN_SEEDS} seeds a task on both "
+            "sides (the paper ran 5): each task's sign of A \u2212 B alone, under the verdict."
+        )
+        return Outcome(said, FEW, detail, signs, seeds)
+    other = [theirs[c] for c in columns] if isinstance(theirs, dict) else theirs
+    gap = difference([mine[c] for c in columns], other)
+    measured = _interval_text(gap, a.metric, min(seeds))
+    detail = f"{sides}; {measured}; each task's A \u2212 B: {signs}"
+    return Outcome(said, decide(gap, comparison.beats), detail, signs, seeds)
 
 
 def verdicts(filled: pd.DataFrame, quoted: dict[str, dict[str, float]]) -> list[Verdict]:
