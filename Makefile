@@ -15,32 +15,45 @@ SUITE_ARGS ?=
 setup: $(VENV)
 
 # The install is locked: requirements.lock pins every package but imitation (pinned below), as
-# `make lock` resolved pyproject.toml's ranges. pip-tools rather than uv: pip-compile resolves
-# with pip itself, so it reads pip.conf as the install does (torch's CPU build, 2.13.0+cpu, from
-# the local wheels); uv ignores pip.conf. One pip call installs the lock and the project, so pip
-# checks the project's ranges against the pins.
+# `make lock` resolved pyproject.toml's ranges, all from PyPI but torch's build. pip-tools rather
+# than uv: pip-compile resolves with pip itself, so it reads pip.conf as the install does; uv
+# ignores pip.conf. One pip call installs the lock and the project, so pip checks the project's
+# ranges against the pins.
+# torch's build comes first, from PyTorch's own index as PyTorch's install instructions give it:
+# TORCH=cpu (its CPU wheels, 2 GB less than PyPI's CUDA build on Linux) or a CUDA build
+# (TORCH=cu126, after `make clean`), without its dependencies, which come next at the lock's
+# pins. The lock pins torch's version alone, which that build satisfies. pip's own sources (pip.conf, PIP_FIND_LINKS) still count: a machine that keeps
+# the wheel locally installs it from there, and TORCH_INDEX= (empty) asks PyTorch's index nothing.
 # imitation 1.0.1 pins gymnasium~=0.29 and stable-baselines3~=2.2.1 in its metadata, yet runs on
 # the versions installed here (tests/test_imitation_compat.py proves it): install it without
 # those stale pins (what it imports at run time comes with us, tqdm and tensorboard included).
 PIP_VERSION := 26.3.1
 PIP_TOOLS_VERSION := 7.7.0
 LOCK_ARGS ?=
+TORCH ?= cpu
+TORCH_INDEX ?= https://download.pytorch.org/whl/$(TORCH)
+TORCH_PIN := $(shell grep '^torch==' requirements.lock)
 
 $(VENV): pyproject.toml requirements.lock
 	python3 -m venv .venv
 	$(PY) -m pip install -q pip==$(PIP_VERSION)
+	$(PY) -m pip install -q --no-deps $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) "$(TORCH_PIN)"
 	$(PY) -m pip install -q -r requirements.lock -e .
 	$(PY) -m pip install -q --no-deps imitation==1.0.1
 	touch $(VENV)
 
 # After changing pyproject.toml's dependencies: `make lock`, then `make setup`. The lock's
-# versions are kept where they still fit; LOCK_ARGS=--upgrade takes the newest that do.
+# versions are kept where they still fit; LOCK_ARGS=--upgrade takes the newest that do. It
+# resolves torch's CPU build (TORCH_INDEX), so torch's CUDA libraries stay out of the lock, then
+# keeps torch's version alone: the build is `make setup`'s TORCH.
 lock:
 	python3 -m venv .cache/pip-tools
 	.cache/pip-tools/bin/pip install -q pip-tools==$(PIP_TOOLS_VERSION)
 	.cache/pip-tools/bin/pip-compile --quiet --allow-unsafe --extra dev --strip-extras \
+		$(if $(TORCH_INDEX),--extra-index-url $(TORCH_INDEX)) \
 		--no-emit-index-url --no-emit-find-links $(LOCK_ARGS) \
 		--output-file requirements.lock pyproject.toml
+	sed -i -E 's/^(torch==[^+]+)\+.*/\1/' requirements.lock
 
 demo: $(VENV)
 	.venv/bin/lwail demo

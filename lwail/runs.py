@@ -11,8 +11,11 @@ Layout of `<out>/`:
   .lock          the writer's lock (`lwail.lock`)
   error.log      the traceback of a run that diverged or filled the disk (`lwail.methods.stop`)
   events.out.tfevents.*  TensorBoard's copy of curve.csv (as eval/<column>) and train.csv (its
-                 keys), appended as the rows come; a resumed run adds a file that hides what the
-                 interrupted one wrote after its checkpoint (`Run.events`)
+                 keys), appended as the rows come, and the config as its hyperparameters;
+                 a resumed run adds a file that hides what the interrupted one wrote after its
+                 checkpoint (`Run.events`)
+  wandb/         with `--track` (`tracking`): the Weights & Biases runs of this folder, offline
+                 until `wandb sync` uploads them
 A reader treats a run as finished only when status.json says "complete"; one that says
 "running" while no process holds its lock was interrupted (`run_state`).
 """
@@ -31,10 +34,12 @@ import re
 import shutil
 import subprocess
 import time
+import types
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -43,6 +48,7 @@ import numpy as np
 if TYPE_CHECKING:
     from torch import Tensor
     from torch.utils.tensorboard import SummaryWriter
+    from wandb.sdk.wandb_run import Run as WandbRun
 
 from lwail.errors import UserError
 from lwail.io import write_json, write_text
@@ -187,6 +193,74 @@ def reporting_evaluations(listener: EvaluationListener) -> Iterator[None]:
         _evaluation_listener.reset(token)
 
 
+@dataclass(frozen=True)
+class Tracking:
+    """Where `--track` sends the runs: a Weights & Biases project, in `mode` 'offline' (files in
+    the run folder, for `wandb sync`) or 'online'."""
+
+    project: str
+    mode: str
+
+    def start(self, out: Path, name: str, config: dict[str, Any]) -> WandbRun:
+        """A Weights & Biases run of the run folder `out`, its files under `out/wandb`."""
+        return import_wandb().init(
+            project=self.project,
+            mode=self.mode,
+            dir=str(out),
+            name=name,
+            config=config,
+            reinit="create_new",  # the seeds `lwail train --seeds` trains at once: a run each
+        )
+
+
+_tracking: ContextVar[Tracking | None] = ContextVar("tracking", default=None)
+
+WANDB_MISSING = (
+    "--track needs Weights & Biases, not installed here: pip install 'wandb>=0.19.10' "
+    "(lwail runs without it)"
+)
+
+
+@contextmanager
+def tracking(to: Tracking) -> Iterator[None]:
+    """Send every run that begins in this context (this thread) to Weights & Biases as well:
+    its config, then each row its CSVs get."""
+    token = _tracking.set(to)
+    try:
+        yield
+    finally:
+        _tracking.reset(token)
+
+
+def import_wandb() -> types.ModuleType:
+    """The `wandb` module; a UserError where it is not installed (it is no dependency)."""
+    try:
+        import wandb
+    except ModuleNotFoundError as missing:
+        if missing.name != "wandb":
+            raise
+        raise UserError(WANDB_MISSING) from None
+    return wandb
+
+
+def flat_config(config: Mapping[str, Any], prefix: str = "") -> dict[str, str | int | float]:
+    """A config's leaves under dotted keys (`critic.lr`), what hyperparameter tables show:
+    numbers, strings and booleans as they are, anything else (None, lists) as its JSON."""
+    flat: dict[str, str | int | float] = {}
+    for key, value in config.items():
+        if isinstance(value, Mapping):
+            flat |= flat_config(value, f"{prefix}{key}.")
+        elif isinstance(value, str | int | float):  # bool is an int
+            flat[f"{prefix}{key}"] = value
+        else:
+            flat[f"{prefix}{key}"] = json.dumps(value, default=str)
+    return flat
+
+
+HPARAM_METRICS = ("eval/normalized_score", "eval/return")
+"""The scalars TensorBoard's HPARAMS tab sets beside each run's hyperparameters."""
+
+
 def row_numbers(row: Mapping[str, Any]) -> dict[str, float]:
     """A curve or train row's numbers but its step and wall time, as floats."""
     return {
@@ -308,6 +382,7 @@ class Run:
         self.train: list[dict[str, Any]] = []
         self.resumed_at: list[int] = []
         self._events: SummaryWriter | None = None
+        self._tracked: WandbRun | None = None
 
     def record_config(self, config: dict[str, Any]) -> None:
         """Add to the config to record, before `begin`: for methods that resolve defaults at
@@ -322,6 +397,9 @@ class Run:
         this method and config and the caller can resume from it (`resumable`), which it then
         loads (`lwail.experiments.checkpoint`); else clear a previous attempt's files and write
         config.json. A checkpoint of another method or config is refused."""
+        tracked_to = _tracking.get()
+        if tracked_to is not None:
+            import_wandb()  # a missing wandb is refused before anything is written
         self.target.mkdir(parents=True, exist_ok=True)
         self.lock.acquire()
         try:
@@ -347,10 +425,32 @@ class Run:
                     "commit": git_commit(),
                 },
             )
+            self._log_hparams()
+        if tracked_to is not None:
+            name = f"{self.method} {self.config.get('task')} seed{self.config.get('seed')}"
+            try:
+                self._tracked = tracked_to.start(self.out, name, self.hparams())
+            except BaseException:
+                self.release()
+                raise
         self.started = True
         self.start = time.time()
         self._status("running")
         return resuming
+
+    def hparams(self) -> dict[str, str | int | float]:
+        """The method, its labels and its config, flattened: the run's hyperparameters."""
+        return flat_config({"method": self.method, "labels": self.labels, **self.config})
+
+    def _log_hparams(self) -> None:
+        """The hyperparameters into the run's own events file (`add_hparams` would write them to
+        a folder of their own), with HPARAM_METRICS as the metrics to show beside them."""
+        from torch.utils.tensorboard.summary import hparams
+
+        summaries = hparams(self.hparams(), dict.fromkeys(HPARAM_METRICS, 0.0))
+        for summary in summaries:
+            self.events().file_writer.add_summary(summary)
+        self.events().flush()
 
     def _check_checkpoint(self) -> bool:
         """Whether the folder holds a checkpoint; a UserError if it is another run's."""
@@ -401,10 +501,15 @@ class Run:
             self._events = SummaryWriter(str(self.out), purge_step=purge_step)
         return self._events
 
-    def _close_events(self) -> None:
+    def _close_events(self, exit_code: int = 0) -> None:
+        """Close the events file, and the Weights & Biases run if tracked (`exit_code` 1: it
+        failed)."""
         if self._events is not None:
             self._events.close()
             self._events = None
+        if self._tracked is not None:
+            self._tracked.finish(exit_code=exit_code)
+            self._tracked = None
 
     def log_eval(self, row: dict[str, Any]) -> None:
         """An evaluation's row into curve.csv and TensorBoard (eval/<column>); status.json's
@@ -418,6 +523,9 @@ class Run:
         for key, value in values.items():
             self.events().add_scalar(f"eval/{key}", value, row["step"])
         self.events().flush()  # an evaluation is on disk for TensorBoard as it is for the CSV
+        if self._tracked is not None:
+            eval_values = {f"eval/{key}": value for key, value in values.items()}
+            self._tracked.log(eval_values, step=row["step"])
         listener = _evaluation_listener.get()
         if listener is not None:
             listener({"step": row["step"], **values})
@@ -426,8 +534,11 @@ class Run:
         """A train.csv row (written with the next evaluation) and its numbers into TensorBoard,
         tagged by their keys (`td3/critic_loss`)."""
         self.train.append(row)
-        for key, value in row_numbers(row).items():
+        values = row_numbers(row)
+        for key, value in values.items():
             self.events().add_scalar(key, value, row["step"])
+        if self._tracked is not None:
+            self._tracked.log(values, step=row["step"])
 
     def state_dict(self) -> dict[str, Any]:
         """What a checkpoint keeps of the run: its curve and train rows, its wall time and the
@@ -481,6 +592,7 @@ class Run:
         if self.train:
             write_text(self.out / "train.csv", _csv(self.train))
         self._status("failed", reason=reason)
+        self._close_events(exit_code=1)
         self.release()
 
     def release(self) -> None:

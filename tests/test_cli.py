@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -28,12 +29,12 @@ def test_envs_lists_every_task(capsys):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["train", "nope"], "unknown method 'nope'; valid: "),
-        (["train", "lwail", "--task", "nope"], "unknown task 'nope'; valid: hopper"),
+        (["train", "nope"], "argument METHOD: invalid choice: 'nope' (choose from 'lwail', "),
+        (["train", "lwail", "--task", "nope"], "--task: invalid choice: 'nope' (choose from 'ho"),
         (["train", "lwail", "--steps", "-5"], "expected a positive integer, got -5"),
         (["train", "lwail", "--steps", "0"], "expected a positive integer, got 0"),
         (["train", "lwail", "--seed", "x"], "expected a seed >= 0"),
-        (["train", "lwail", "--scale", "huge"], "unknown scale 'huge'; valid: paper, quick"),
+        (["train", "lwail", "--scale", "huge"], "invalid choice: 'huge' (choose from 'paper', "),
         (["train", "lwail", "--device", "gpu"], "expected cpu, cuda, cuda:N or auto, got 'gpu'"),
         (["train", "lwail", "--set", "critic.nope=1"], "unknown config field 'critic.nope'"),
         (["train", "lwail", "--set", "critic.input_form=sum"], "not one of concat, difference"),
@@ -44,9 +45,11 @@ def test_envs_lists_every_task(capsys):
             "'low' is not one of highest, high, medium",
         ),
         (["train", "td3", "--encoder", "none"], "takes no --encoder"),
-        (["train", "lwail", "--encoder", "/no/such.pt"], "does not exist"),
+        (["train", "lwail", "--encoder", "/no/such.pt"], "/no/such.pt does not exist"),
+        (["train", "lwail", "--encoder", "pwdic"], "expected auto, none, pwdice, curl or a saved"),
         (["train", "lwail", "--expert-dataset", "lwail/hopper/nope-v0"], "unknown dataset"),
-        (["data", "random", "nope"], "unknown task 'nope'"),
+        (["data", "random", "nope"], "argument TASK: invalid choice: 'nope'"),
+        (["expert", "train", "nope"], "argument TASK: invalid choice: 'nope'"),
         (["expert", "train", "hopper", "--out", "x.zip"], "--out must end in .pt"),
     ],
 )
@@ -67,14 +70,20 @@ def test_train_smoke_from_the_command_line_records_the_device_and_refuses_to_ove
     capsys, tmp_path, hopper_expert
 ):
     out = tmp_path / "td3"
-    code, stdout, _ = run_cli(
-        capsys, "train", "td3", "--scale", "smoke", "--steps", "600", "--device", "auto",
-        "--out", str(out),
-    )  # fmt: skip
+    torch.set_num_threads(2)  # torch's own default here: `lwail train` must set 1 by itself
+    try:
+        code, stdout, _ = run_cli(
+            capsys, "train", "td3", "--scale", "smoke", "--steps", "600", "--device", "auto",
+            "--out", str(out),
+        )  # fmt: skip
+    finally:
+        torch.set_num_threads(1)
     assert code == 0 and "run complete" in stdout
     assert json.loads((out / "status.json").read_text())["status"] == "complete"
     expected = "cuda" if torch.cuda.is_available() else "cpu"
-    assert json.loads((out / "config.json").read_text())["config"]["device"] == expected
+    recorded = json.loads((out / "config.json").read_text())
+    assert recorded["config"]["device"] == expected
+    assert recorded["machine"]["threads"] == 1
     assert (out / "curve.csv").read_text().splitlines()[0].startswith("step,return")
     code, _, err = run_cli(capsys, "train", "td3", "--scale", "smoke", "--out", str(out))
     assert code == 2 and "already holds a complete run" in err
@@ -82,10 +91,14 @@ def test_train_smoke_from_the_command_line_records_the_device_and_refuses_to_ove
 
 def test_expert_train_saves_a_policy_that_records_a_dataset(capsys, tmp_path):
     policy = tmp_path / "hopper-td3.pt"
-    code, _, _ = run_cli(
-        capsys, "expert", "train", "hopper", "--scale", "smoke", "--steps", "600",
-        "--out", str(policy),
-    )  # fmt: skip
+    torch.set_num_threads(2)  # as in the test above: one thread is the command's own default
+    try:
+        code, _, _ = run_cli(
+            capsys, "expert", "train", "hopper", "--scale", "smoke", "--steps", "600",
+            "--out", str(policy),
+        )  # fmt: skip
+    finally:
+        torch.set_num_threads(1)
     assert code == 0 and policy.is_file()
     # The file holds the actor of the best evaluation, which replays to that evaluation's return.
     from lwail.rl.evaluation import evaluate
@@ -93,6 +106,7 @@ def test_expert_train_saves_a_policy_that_records_a_dataset(capsys, tmp_path):
     from lwail.tasks import get_task
 
     actor, meta = load_actor(policy)
+    assert json.loads((Path(meta["run"]) / "config.json").read_text())["machine"]["threads"] == 1
     curve = pd.read_csv(Path(meta["run"]) / "curve.csv")
     best = curve.loc[curve["return"].idxmax()]
     assert (meta["best_step"], meta["best_return"]) == (best["step"], best["return"])
@@ -140,12 +154,14 @@ def test_train_help_lists_the_choices_and_the_defaults(capsys):
     assert code == 0
     text = " ".join(out.split())  # argparse wraps lines
     for expected in [
-        "method one of: lwail, lwail-pwdice, lwail-curl",
+        "METHOD one of: lwail, lwail-pwdice, lwail-curl",
         "lwail,",
         "--task TASK one of: hopper, halfcheetah",
         "(default: hopper)",
         "--seed SEED the run's seed, an integer >= 0 (default: 0)",
-        "paper | quick | demo | smoke (default: paper)",
+        "--scale {paper,quick,demo,smoke} the budgets",
+        "(default: paper)",
+        "--threads THREADS torch CPU threads (default 1, as RL Zoo runs",
         "cpu | cuda | cuda:N | auto",
         "(default: cpu)",
         "expert trajectories: N or all (default: 1)",
@@ -185,7 +201,9 @@ def test_methods_show_refuses_an_unknown_method_in_one_line(capsys):
     code, _, err = run_cli(capsys, "methods", "--show", "nope")
     assert code == 2
     assert err.count("\n") == 1
-    assert err.startswith("lwail: error: unknown method 'nope'; valid: lwail, lwail-pwdice,")
+    assert err.startswith(
+        "lwail methods: error: argument --show: invalid choice: 'nope' (choose from 'lwail', "
+    )
 
 
 def test_device_auto_and_cuda_n(monkeypatch):
@@ -213,3 +231,75 @@ def test_a_cuda_device_torch_does_not_see_is_refused_in_one_line_before_anything
     code, _, err = run_cli(capsys, "train", "lwail", "--device", "cuda:1", "--out", str(out))
     assert code == 2 and not out.exists()
     assert "torch sees 1 CUDA device(s), cuda:0 to cuda:0" in err
+
+
+def test_the_catalog_the_parser_is_built_from_is_the_registries():
+    import lwail.config
+    import lwail.data.random
+    import lwail.rl.encoders
+    import lwail.tasks
+    from lwail.data import data_cli
+    from lwail.experiments import catalog, registry
+
+    methods = [(m.name, m.description, m.reward is not None) for m in registry.builtin_methods()]
+    assert [tuple(listing) for listing in catalog.METHODS] == methods
+    fields = catalog.TaskListing._fields
+    tasks = [tuple(getattr(t, f) for f in fields) for t in lwail.tasks.TASKS.values()]
+    assert [tuple(listing) for listing in catalog.TASKS] == tasks
+    assert tuple(lwail.config.SCALES) == catalog.SCALES
+    assert catalog.ENCODERS == lwail.rl.encoders.ENCODERS
+    assert catalog.METHOD_GROUP == registry.ENTRY_POINT_GROUP
+    assert catalog.TASK_GROUP == lwail.tasks.ENTRY_POINT_GROUP
+    assert data_cli.D4RL_SIZE == lwail.data.random.D4RL_SIZE
+
+
+def test_help_version_and_the_listings_import_no_torch_env_or_numpy():
+    # what makes them answer at once: torch alone takes seconds to import
+    code = (
+        "import contextlib, io, sys\n"
+        "from lwail.cli import main\n"
+        "for argv in (['--help'], ['--version'], ['methods'], ['envs'], ['train', '--help']):\n"
+        "    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+        "        main(argv)\n"
+        "heavy = ('torch', 'gymnasium', 'mujoco', 'numpy', 'minari', 'ray', 'pandas')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
+
+
+def test_every_option_that_takes_a_value_states_its_default():
+    unstated = []
+    for prog, parser in all_parsers(build_parser()).items():
+        formatter = parser._get_formatter()
+        for action in parser._actions:
+            if not action.option_strings or action.nargs == 0 or action.required:
+                continue
+            if "default" not in (formatter._get_help_string(action) or ""):
+                unstated.append(f"{prog} {action.option_strings[0]}")
+    # lwail/report/report_cli.py's two are its owner's to word (issue 45 left them)
+    assert unstated == ["lwail report --suite", "lwail report --context"]
+
+
+def test_a_flag_states_no_default_of_its_own(capsys):
+    code, out, _ = run_cli(capsys, "data", "expert", "--help")
+    assert code == 0
+    text = " ".join(out.split())
+    assert "--deterministic the policy's mean action (default)" in text
+    assert "--stochastic sample the policy's actions --seed" in text  # no "(default: True)"
+
+
+@pytest.mark.parametrize("args", [["envs"], ["methods"], ["methods", "--show", "lwail"]])
+def test_a_reader_that_leaves_early_ends_the_command_quietly(args):
+    # `lwail envs | head -1` made certain: the pipe has no reader before the command writes
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        result = subprocess.run(
+            [sys.executable, "-m", "lwail", *args], stdout=write_end, stderr=subprocess.PIPE
+        )
+    finally:
+        os.close(write_end)
+    assert result.stderr.decode() == ""
+    assert result.returncode == 1

@@ -1,40 +1,42 @@
-"""`lwail data ...`: make, import, list and verify datasets (registered into the main CLI)."""
+"""`lwail data ...`: make, import, list and verify datasets (registered into the main CLI).
+
+The commands import what they use (Minari, MuJoCo, torch) when they run, not when the parser is
+built: `lwail --help` answers at once.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-import numpy as np
-
-from lwail.data.experts import record_expert
-from lwail.data.importers import import_file
-from lwail.data.random import D4RL_SIZE, random_dataset
-from lwail.data.store import (
-    dataset_metadata,
-    datasets_root,
-    download,
-    local_dataset_ids,
-    verify_local,
-)
 from lwail.errors import UserError
-from lwail.tasks import all_tasks, get_task
+from lwail.experiments.catalog import task_names
+
+D4RL_SIZE = 1_000_000
+"""`lwail.data.random.D4RL_SIZE`, here so that building the parser imports no Minari
+(tests/test_cli.py checks they agree)."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `data` command group; each leaf sets `func(args) -> int`."""
     data = subparsers.add_parser("data", help="make, import, list and verify datasets")
     commands = data.add_subparsers(dest="data_command", required=True, metavar="COMMAND")
-    tasks = ", ".join(all_tasks())
+    names = task_names()
+    tasks = ", ".join(names)
 
     p = commands.add_parser("random", help="uniform-random-action data (D4RL random-v2 recipe)")
-    p.add_argument("task", metavar="TASK", help=tasks)
-    p.add_argument("--size", type=int, default=D4RL_SIZE, help="transitions (default: %(default)s)")
+    p.add_argument("task", metavar="TASK", choices=names, help=tasks)
+    p.add_argument(
+        "--size",
+        type=int,
+        default=D4RL_SIZE,
+        help="transitions (default: %(default)s, D4RL's)",
+    )
     p.add_argument("--seed", type=int, default=0, help="default: %(default)s")
     p.set_defaults(func=_random)
 
     p = commands.add_parser("expert", help="record expert episodes from a policy")
-    p.add_argument("task", metavar="TASK", help=tasks)
+    p.add_argument("task", metavar="TASK", choices=names, help=tasks)
     p.add_argument("--policy", required=True, help="SB3 .zip file, or 'waypoint' for maze2d")
     p.add_argument(
         "--vecnormalize", help="VecNormalize .pkl (default: <zip stem>-vecnormalize.pkl)"
@@ -66,7 +68,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_expert)
 
     p = commands.add_parser("import", help="import a D4RL-style .hdf5 or .npz transition file")
-    p.add_argument("task", metavar="TASK", help=tasks)
+    p.add_argument("task", metavar="TASK", choices=names, help=tasks)
     p.add_argument(
         "file", type=Path, metavar="FILE", help="D4RL-style .hdf5, or .npz with the same keys"
     )
@@ -89,12 +91,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _download(args: argparse.Namespace) -> int:
+    from lwail.data.store import download
+
     download(args.dataset_id)
     print(f"downloaded {args.dataset_id}")
     return 0
 
 
 def _random(args: argparse.Namespace) -> int:
+    from lwail.data.random import random_dataset
+    from lwail.tasks import get_task
+
     task = get_task(args.task)
     dataset_id = random_dataset(task, args.size, args.seed, progress=True)
     print(f"{dataset_id}: {_summary(dataset_id)}")
@@ -102,6 +109,11 @@ def _random(args: argparse.Namespace) -> int:
 
 
 def _expert(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from lwail.data.experts import record_expert
+    from lwail.tasks import get_task
+
     task = get_task(args.task)
     dataset_id, returns = record_expert(
         task,
@@ -126,6 +138,9 @@ def _expert(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
+    from lwail.data.importers import import_file
+    from lwail.tasks import get_task
+
     task = get_task(args.task)
     dataset_id, _ = import_file(task, args.file, args.dataset_id, overwrite=args.overwrite)
     print(f"{dataset_id}: {_summary(dataset_id)}")
@@ -133,6 +148,8 @@ def _import(args: argparse.Namespace) -> int:
 
 
 def _summary(dataset_id: str) -> str:
+    from lwail.data.store import dataset_metadata
+
     meta = dataset_metadata(dataset_id)
     made = meta.get("lwail", {})
     parts = [f"{meta['total_episodes']} episodes", f"{meta['total_steps']} steps"]
@@ -146,6 +163,8 @@ def _summary(dataset_id: str) -> str:
 
 
 def _list(args: argparse.Namespace) -> int:
+    from lwail.data.store import datasets_root, local_dataset_ids
+
     ids = local_dataset_ids()
     if not ids:
         print(f"no datasets under {datasets_root()}")
@@ -155,6 +174,8 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _verify(args: argparse.Namespace) -> int:
+    from lwail.data.store import datasets_root, local_dataset_ids, verify_local
+
     local = local_dataset_ids()
     if args.dataset_id is not None and args.dataset_id not in local:
         known = ", ".join(local) or "none"

@@ -35,6 +35,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from lwail.errors import UserError
 from lwail.io import write_with
@@ -63,7 +64,8 @@ def save_checkpoint(
 
 def load_checkpoint(run: Run, stats_log: TrainStats | None) -> dict[str, Any]:
     """The run folder's checkpoint, with the shared parts restored: the run's rows and wall
-    time, the pending train.csv means, torch's global RNGs. The caller restores its own."""
+    time, the pending train.csv means, torch's global RNGs; one line says from which step. The
+    caller restores its own."""
     path = run.out / CHECKPOINT
     try:
         state = torch.load(path, weights_only=True)
@@ -74,6 +76,7 @@ def load_checkpoint(run: Run, stats_log: TrainStats | None) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise UserError(f"{path} is not a checkpoint this version reads; pass --force")
     run.load_state_dict(state["run"], state["step"])
+    tqdm.write(f"resuming from step {state['step']} ({path})")  # above a bar, if one is drawn
     if stats_log is not None:
         stats_log.load_state_dict(state["train_stats"])
     torch.set_rng_state(state["torch_rng"])

@@ -24,8 +24,8 @@ def _names(text: str) -> list[str]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `suite` command group; each leaf sets `func(args) -> int`."""
+    from lwail.experiments.catalog import SCALES, task_names
     from lwail.experiments.suites import suite_names
-    from lwail.tasks import all_tasks
 
     suite = subparsers.add_parser("suite", help="the paper's tables and figures as grids of runs")
     commands = suite.add_subparsers(dest="suite_command", required=True, metavar="COMMAND")
@@ -37,13 +37,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "name", help=f"a suite ({', '.join(suite_names())}) or the path of a suite .toml file"
     )
-    p.add_argument("--scale", help="paper | quick | demo | smoke (default: the suite's, paper)")
+    p.add_argument("--scale", choices=SCALES, help="the budgets (default: the suite's, paper)")
     p.add_argument("--seeds", type=seed_range, help="e.g. 0-4, 0,2,5 or 3 (default: the suite's)")
-    p.add_argument("--methods", type=_names, help="only the rows of these methods (a,b)")
     p.add_argument(
-        "--tasks", type=_names, help=f"only these tasks (a,b) of {', '.join(all_tasks())}"
+        "--methods", type=_names, help="only the rows of these methods (a,b; default: all)"
     )
-    p.add_argument("--rows", type=_names, help="only these rows, by label or slug (a,b)")
+    p.add_argument(
+        "--tasks",
+        type=_names,
+        help=f"only these tasks (a,b; default: the suite's) of {', '.join(task_names())}",
+    )
+    p.add_argument(
+        "--rows", type=_names, help="only these rows, by label or slug (a,b; default: all)"
+    )
     p.add_argument("--out", type=Path, help="storage root (default results/)")
     p.add_argument(
         "--executor",
@@ -56,7 +62,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="join a running Ray cluster (auto, or HOST:PORT; default: RAY_ADDRESS if set, "
         "else a local instance)",
     )
-    p.add_argument("--num-cpus", type=positive_int, help="CPUs of a local Ray instance")
+    p.add_argument(
+        "--num-cpus",
+        type=positive_int,
+        help="CPUs of a local Ray instance (default: Ray's, the machine's)",
+    )
     p.add_argument(
         "--cpus-per-trial",
         type=positive_number,
