@@ -8,24 +8,31 @@ ends in one line too, exit status 1: its folder says `failed` and why, its log h
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.metadata
+import importlib.util
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 from lwail.errors import RunFailed, UserError
+from lwail.experiments import catalog
 from lwail.parsing import device, parse_set, positive_int, resolve_device, seed, seed_range
 
 
 class HelpFormatter(argparse.HelpFormatter):
     """argparse's help, with "(default: X)" after an option's help where the help does not
-    already say it and the default is a value (not None, False or empty)."""
+    already say it and the default is a value (not None, False or empty) of an option that
+    takes one."""
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text, default = action.help or "", action.default
         unstated = default is None or default is False or default == []
-        if not action.option_strings or default is argparse.SUPPRESS or unstated:
+        # a flag (--stochastic) takes no value: its dest's default is no default of the flag's
+        flag = action.nargs == 0
+        if not action.option_strings or default is argparse.SUPPRESS or unstated or flag:
             return action.help
         return text if "default" in text else f"{text} (default: %(default)s)"
 
@@ -46,13 +53,20 @@ def trajectories(text: str) -> int | None:
     return None if text == "all" else positive_int(text)
 
 
-def cmd_envs(args: argparse.Namespace) -> int:
-    from lwail.tasks import all_tasks
+def encoder(text: str) -> str:
+    """An encoder's name, or the path of a saved phi file."""
+    if text in catalog.ENCODERS or Path(text).is_file():
+        return text
+    raise argparse.ArgumentTypeError(
+        f"expected {', '.join(catalog.ENCODERS)} or a saved phi's PATH; {text} does not exist"
+    )
 
+
+def cmd_envs(args: argparse.Namespace) -> int:
     print(
         f"{'task':<22}{'env id':<22}{'obs':>5}{'act':>5}{'steps':>7}{'ref min':>13}{'ref max':>11}"
     )
-    for task in all_tasks().values():
+    for task in catalog.task_listings():
         print(
             f"{task.name:<22}{task.env_id:<22}{task.obs_dim:>5}{task.act_dim:>5}"
             f"{task.max_episode_steps:>7}{task.ref_min_score:>13.2f}{task.ref_max_score:>11.2f}"
@@ -61,14 +75,13 @@ def cmd_envs(args: argparse.Namespace) -> int:
 
 
 def cmd_methods(args: argparse.Namespace) -> int:
-    from lwail.experiments.registry import all_methods, get_method
-
     if args.show is None:
-        for method in all_methods().values():
-            batches = " [--seeds: in one process]" if method.reward is not None else ""
-            print(f"{method.name:<16}{method.description}{batches}")
+        for listing in catalog.method_listings():
+            batches = " [--seeds: in one process]" if listing.batched else ""
+            print(f"{listing.name:<16}{listing.description}{batches}")
         return 0
     from lwail.experiments.config_docs import describe
+    from lwail.experiments.registry import get_method
 
     method = get_method(args.show)
     config = method.config("paper")
@@ -91,6 +104,7 @@ TRAIN_OPTIONS = {
     "expert_dataset": "--expert-dataset",
     "num_trajectories": "--trajectories",
     "subsample": "--subsample",
+    "encoder_check": "--allow-untrained-encoder",
 }
 """Config fields that have their own `lwail train` option: the option's value is the one
 checked (a task name, a scale's budgets), so `--set` may not set them."""
@@ -130,6 +144,8 @@ def train_fields(args: argparse.Namespace) -> dict[str, object]:
         fields["num_trajectories"] = args.trajectories
     if args.subsample is not None:
         fields["subsample"] = args.subsample
+    if args.allow_untrained_encoder:
+        fields["encoder_check"] = "record"
     return fields
 
 
@@ -144,26 +160,28 @@ def cmd_train(args: argparse.Namespace) -> int:
     get_task(args.task)
     fields = train_fields(args)
     known = {f.name for f in dataclasses.fields(method.config_class)}
-    if "encoder" in fields and "encoder" not in known:
-        raise UserError(f"method {method.name} takes no --encoder")
+    for field, option in (("encoder", "--encoder"), ("encoder_check", "--allow-untrained-encoder")):
+        if field in fields and field not in known:
+            raise UserError(f"method {method.name} takes no {option}")
     config = method.config(args.scale, **fields)
     config = method.config(args.scale, **fields, **set_overrides(args.set, config, TRAIN_OPTIONS))
     apply_threads(args)
-    if args.seeds is not None:
-        if args.seed != 0:
-            raise UserError("pass --seed N or --seeds RANGE, not both")
-        configs = [dataclasses.replace(config, seed=s) for s in args.seeds]
-        outs = [Path(args.out) / f"seed{s}" for s in args.seeds] if args.out else None
-        for out in run_method_seeds(method, configs, outs, force=args.force):
-            print(f"run complete: {out}")
-        return 0
-    out = run_method(
-        method,
-        config,
-        Path(args.out) if args.out else None,
-        force=args.force,
-        keep_checkpoint=args.keep_checkpoint,
-    )
+    if args.seeds is not None and args.seed != 0:
+        raise UserError("pass --seed N or --seeds RANGE, not both")
+    with tracked(args):
+        if args.seeds is not None:
+            configs = [dataclasses.replace(config, seed=s) for s in args.seeds]
+            outs = [Path(args.out) / f"seed{s}" for s in args.seeds] if args.out else None
+            for out in run_method_seeds(method, configs, outs, force=args.force):
+                print(f"run complete: {out}")
+            return 0
+        out = run_method(
+            method,
+            config,
+            Path(args.out) if args.out else None,
+            force=args.force,
+            keep_checkpoint=args.keep_checkpoint,
+        )
     print(f"run complete: {out}")
     return 0
 
@@ -192,7 +210,8 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
         raise UserError(f"--out must end in .pt (a weights-only policy file), got {out}")
     command = "lwail " + " ".join(sys.argv[1:])
     run_dir = default_run_dir(config.scale, "expert-td3", config.task, config.seed)
-    train_expert(config, run_dir, out, command)
+    with tracked(args):
+        train_expert(config, run_dir, out, command)
     print(f"expert policy saved: {out} (run: {run_dir})")
     return 0
 
@@ -213,9 +232,52 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
     if out.exists() and not args.force:
         raise UserError(f"{out} exists; pass --force to retrain or --out elsewhere")
     apply_threads(args)
-    train_task_encoder(task, steps, size, config.icvf, out, device, args.seed)
+    train_task_encoder(
+        task,
+        steps,
+        size,
+        config.icvf,
+        out,
+        device,
+        args.seed,
+        checkpoint_every=args.checkpoint_every,
+    )
     print(f"encoder saved: {out}")
     return 0
+
+
+def cmd_icvf_check(args: argparse.Namespace) -> int:
+    from lwail.io import write_json
+    from lwail.rl.encoders import check_encoder, check_path
+    from lwail.tasks import get_task
+
+    task = get_task(args.task)
+    path = Path(args.encoder)
+    apply_threads(args)
+    record = check_encoder(path, task, args.dataset_size)
+    print(check_table(record))
+    if args.write:
+        write_json(check_path(path), record)
+        print(f"check written: {check_path(path)}")
+    return 0 if record["passes"] else 1
+
+
+def check_table(record: dict[str, Any]) -> str:
+    """The check as a short table and a verdict line."""
+    data = record["random_dataset"] + (
+        f", {record['expert_dataset']}"
+        if record["expert_dataset"]
+        else ", no expert data: no reward probe"
+    )
+    lines = [f"encoder check of {record['encoder']} on {record['task']} ({data})"]
+    bounds = {t.split()[0]: " ".join(t.split()[1:]) for t in record["thresholds"]}
+    for key, value in record["numbers"].items():
+        lines.append(f"  {key:<22} {value:>9.3f}   {bounds.get(key, '')}")
+    if record["passes"]:
+        lines.append("verdict: a trained embedding (passes every threshold measured)")
+    else:
+        lines.append(f"verdict: NOT a trained embedding (fails {', '.join(record['failed'])})")
+    return "\n".join(lines)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -233,11 +295,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def add_budget_options(parser: argparse.ArgumentParser) -> None:
     """--seed, --scale, --steps, --device: what every training command takes."""
-    from lwail.config import SCALES
-
     parser.add_argument("--seed", type=seed, default=0, help="the run's seed, an integer >= 0")
-    parser.add_argument("--scale", default="paper", help=f"the budgets: {' | '.join(SCALES)}")
-    parser.add_argument("--steps", type=positive_int, help="steps, overriding the scale's")
+    parser.add_argument(
+        "--scale",
+        default="paper",
+        choices=catalog.SCALES,
+        help="the budgets: the paper's, quick (about an hour on 2 cores), demo (minutes), "
+        "smoke (seconds, for tests)",
+    )
+    parser.add_argument(
+        "--steps", type=positive_int, help="steps, overriding the scale's (default: the scale's)"
+    )
     parser.add_argument(
         "--device",
         type=device,
@@ -253,24 +321,53 @@ def add_common(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="any config field, dotted for nested ones (e.g. critic.input_form=difference); "
-        "repeatable; `lwail methods --show METHOD` lists them",
+        "repeatable; `lwail methods --show METHOD` lists them and their defaults",
     )
-    parser.add_argument("--threads", type=positive_int, help="torch CPU threads")
+    parser.add_argument(
+        "--threads",
+        type=positive_int,
+        default=1,
+        help="torch CPU threads (default 1, as RL Zoo runs: a second thread buys little for "
+        "256-wide MLPs and costs a second job its core)",
+    )
+    parser.add_argument(
+        "--track",
+        action="store_true",
+        help="log the run to Weights & Biases too (needs `pip install wandb`; offline by "
+        "default: `wandb sync RUN/wandb/offline-run-*` uploads it)",
+    )
+    parser.add_argument(
+        "--wandb-project", default="lwail", help="the Weights & Biases project of --track"
+    )
+    parser.add_argument(
+        "--wandb-mode",
+        default="offline",
+        choices=["offline", "online"],
+        help="offline: files in the run folder; online: sent as the run goes (needs a login)",
+    )
 
 
 def apply_threads(args: argparse.Namespace) -> None:
-    if getattr(args, "threads", None):
-        import torch
+    import torch
 
-        torch.set_num_threads(args.threads)
+    torch.set_num_threads(args.threads)
+
+
+def tracked(args: argparse.Namespace) -> contextlib.AbstractContextManager[None]:
+    """The runs' context: sent to Weights & Biases with --track (`lwail.runs.tracking`)."""
+    if not args.track:
+        return contextlib.nullcontext()
+    from lwail.runs import WANDB_MISSING, Tracking, tracking
+
+    if importlib.util.find_spec("wandb") is None:
+        raise UserError(WANDB_MISSING)
+    return tracking(Tracking(args.wandb_project, args.wandb_mode))
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from lwail.config import SCALES
-    from lwail.experiments.registry import all_methods
-    from lwail.tasks import all_tasks
-
-    methods, tasks = ", ".join(all_methods()), ", ".join(all_tasks())
+    # names from the catalog: building the parser imports no method, env or torch
+    method_names, task_names = catalog.method_names(), catalog.task_names()
+    methods, tasks = ", ".join(method_names), ", ".join(task_names)
     parser = Parser(prog="lwail", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--version", action="version", version=f"%(prog)s {importlib.metadata.version('lwail')}"
@@ -282,13 +379,14 @@ def build_parser() -> argparse.ArgumentParser:
     methods_parser.add_argument(
         "--show",
         metavar="NAME",
+        choices=method_names,
         help=f"the config fields of method NAME with type, paper-scale default and doc: {methods}",
     )
     methods_parser.set_defaults(func=cmd_methods)
     demo = commands.add_parser(
         "demo", help="the whole pipeline on hopper in minutes (random data, expert, ICVF, runs)"
     )
-    demo.add_argument("--scale", help=f"the runs' budgets: {' | '.join(SCALES)} (default demo)")
+    demo.add_argument("--scale", choices=catalog.SCALES, help="the runs' budgets (default demo)")
     demo.add_argument("--seeds", type=seed_range, help="e.g. 0-1 (default 0-1)")
     demo.add_argument("--expert", type=Path, help="TD3 actor .pt (default experts/hopper-td3.pt)")
     demo.add_argument("--results", type=Path, help="run folders and report (default results/demo)")
@@ -299,24 +397,38 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["ray", "serial"],
         help="ray: the runs as Ray Tune trials; serial: one by one in this process",
     )
-    demo.add_argument("--num-cpus", type=positive_int, help="CPUs of the local Ray instance")
+    demo.add_argument(
+        "--num-cpus",
+        type=positive_int,
+        help="CPUs of the local Ray instance (default: Ray's, the machine's)",
+    )
     demo.set_defaults(func=cmd_demo)
 
     train = commands.add_parser("train", help="train one method on one task and seed")
-    train.add_argument("method", help=f"one of: {methods}")
-    train.add_argument("--task", default="hopper", help=f"one of: {tasks}")
+    train.add_argument("method", metavar="METHOD", choices=method_names, help=f"one of: {methods}")
+    train.add_argument(
+        "--task", metavar="TASK", default="hopper", choices=task_names, help=f"one of: {tasks}"
+    )
     add_budget_options(train)
     train.add_argument(
         "--seeds",
         type=seed_range,
         help="several seeds in one process, TD3 updates stacked (e.g. 0-4; TD3-based methods); "
-        "--out DIR then holds DIR/seedN",
+        "--out DIR then holds DIR/seedN (default: --seed's one)",
     )
     train.add_argument("--out", help="the run folder (default results/SCALE/METHOD/TASK/seedN)")
     train.add_argument(
         "--encoder",
-        help="auto | none | pwdice | curl | PATH to a saved phi (LWAIL variants; "
+        type=encoder,
+        metavar="ENCODER",
+        help=f"{' | '.join(catalog.ENCODERS)} | PATH to a saved phi (LWAIL variants; "
         "default: the method's)",
+    )
+    train.add_argument(
+        "--allow-untrained-encoder",
+        action="store_true",
+        help="run on an ICVF phi that fails `lwail icvf check` (an ablation on purpose); by "
+        "default such an encoder is refused at quick and paper scale",
     )
     train.add_argument(
         "--expert-dataset",
@@ -343,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
         dest="expert_command", required=True, parser_class=Parser
     )
     expert_train = expert.add_parser("train", help="train a TD3 expert on the true reward")
-    expert_train.add_argument("task", help=f"one of: {tasks}")
+    expert_train.add_argument("task", metavar="TASK", choices=task_names, help=f"one of: {tasks}")
     add_budget_options(expert_train)
     expert_train.add_argument("--out", help="policy file (default .cache/experts/TASK-td3.pt)")
     add_common(expert_train)
@@ -363,6 +475,13 @@ def build_parser() -> argparse.ArgumentParser:
     icvf_train.add_argument("--out", help="where to save phi (default: the cache `auto` reads)")
     icvf_train.add_argument("--force", action="store_true", help="replace an existing phi file")
     icvf_train.add_argument(
+        "--checkpoint-every",
+        type=positive_int,
+        default=5000,
+        help="steps between checkpoints beside --out, from which the same command resumes "
+        "(default 5000)",
+    )
+    icvf_train.add_argument(
         "--threads",
         type=positive_int,
         default=1,
@@ -370,6 +489,25 @@ def build_parser() -> argparse.ArgumentParser:
         "which a second encoder uses better)",
     )
     icvf_train.set_defaults(func=cmd_icvf_train)
+    icvf_check = icvf.add_parser(
+        "check", help="tell a trained ICVF embedding from an untrained one (exit 1 if untrained)"
+    )
+    icvf_check.add_argument("encoder", help="a saved phi: ours or the authors' state dict")
+    icvf_check.add_argument("--task", required=True, help=f"one of: {tasks}")
+    icvf_check.add_argument(
+        "--dataset-size",
+        type=positive_int,
+        default=1_000_000,
+        help="the random dataset it measures on, `lwail data random TASK --size N` (default 1M)",
+    )
+    icvf_check.add_argument(
+        "--no-write",
+        dest="write",
+        action="store_false",
+        help="print only (default: also write <encoder>.check.json beside it)",
+    )
+    icvf_check.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
+    icvf_check.set_defaults(func=cmd_icvf_check)
 
     from lwail.data.data_cli import register as register_data
 
@@ -387,7 +525,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # the parser lists the methods and tasks, a plugin's among them
         args = build_parser().parse_args(argv)
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a reader that left (`| head`) shows here, not at Python's exit
+        return code
+    except BrokenPipeError:
+        # Python's advice: point stdout at devnull, so its flush at exit finds nothing to write
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except UserError as exc:
         # one line even where a library's message inside it has several
         print(f"lwail: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -107,6 +107,10 @@ class EncoderConfig:
     (`Task.paper_icvf_steps`, 200k: paper and quick scale); demo and smoke set theirs."""
     random_dataset_size: int = 1_000_000
     """Transitions of the task-agnostic random dataset ICVF trains on (D4RL random-v2)."""
+    encoder_check: Literal["require", "record"] = "require"
+    """'require': an ICVF phi that fails `lwail icvf check` (still, in effect, its random init)
+    is refused before the run starts; 'record': it is run on, its check (if made) recorded in
+    config.json (the demo's and smoke runs' short encoders; `--allow-untrained-encoder`)."""
     pwdice: PWDICEConfig = field(default_factory=PWDICEConfig)
     """PW-DICE's contrastive embedding, pretrained on the same random data (Table 5)."""
     curl: CURLConfig = field(default_factory=CURLConfig)
@@ -134,8 +138,10 @@ SCALES: dict[str, dict[str, Any]] = {
         "random_dataset_size": 50_000,
         "pwdice.epochs": 1,
         "n_batches": 5_000,
+        "encoder_check": "record",  # a 2000-step ICVF: not a trained embedding, and said so
     },
     "smoke": {
+        "encoder_check": "record",
         "total_steps": 1500,
         "eval_every": 500,
         "eval_episodes": 2,
@@ -339,6 +345,8 @@ def validate(config: RunConfig) -> None:
     if isinstance(config, OffPolicyConfig):
         choose("compile", config.compile, ("auto", "on", "off"))
         choose("matmul_precision", config.matmul_precision, ("highest", "high", "medium"))
+    if isinstance(config, EncoderConfig):
+        choose("encoder_check", config.encoder_check, ("require", "record"))
     if (
         isinstance(config, EncoderConfig)
         and config.encoder not in ("auto", "none", "pwdice", "curl")

@@ -1,5 +1,9 @@
 """ICVF: loss pieces, goal sampling, a chain it must order, encoder files, the bundled ones."""
 
+import json
+from dataclasses import fields, replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -8,6 +12,7 @@ from lwail.errors import UserError
 from lwail.rl.encoders import BUNDLED_ENCODERS
 from lwail.rl.icvf import (
     GoalSampler,
+    ICVFBatch,
     ICVFConfig,
     Phi,
     expectile_loss,
@@ -121,19 +126,17 @@ def test_paper_scale_without_a_paper_budget_encoder_is_refused_in_one_line(
     code = main(["train", "lwail", "--task", "hopper", "--scale", "paper", "--out", str(out)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and not out.exists()
-    assert err.count("\n") == 0 and "300000 steps" in err
-    assert "`lwail icvf train hopper --steps 300000`" in err
+    assert err.count("\n") == 0 and "200000 steps" in err
+    assert "`lwail icvf train hopper --steps 200000`" in err
 
 
-@pytest.mark.parametrize(
-    ("name", "steps"), [("hopper", 300_000), ("halfcheetah", 600_000), ("walker2d", 400_000)]
-)
-def test_the_paper_budget_of_icvf_is_the_authors_per_task(name, steps):
+@pytest.mark.parametrize("name", ["hopper", "halfcheetah", "walker2d", "maze2d-medium-dense"])
+def test_paper_and_quick_scale_take_the_authors_200k_step_icvf(name):
     from lwail.config import LWAILConfig, scaled
     from lwail.rl.encoders import icvf_steps
 
-    assert icvf_steps(LWAILConfig(task=name), get_task(name)) == steps
-    assert icvf_steps(scaled(LWAILConfig(task=name), "quick"), get_task(name)) == 20_000
+    assert icvf_steps(LWAILConfig(task=name), get_task(name)) == 200_000
+    assert icvf_steps(scaled(LWAILConfig(task=name), "quick"), get_task(name)) == 200_000
 
 
 @pytest.mark.parametrize("name", ["hopper", "halfcheetah", "walker2d", "ant"])
@@ -145,3 +148,156 @@ def test_the_bundled_encoders_load_and_say_how_they_were_made(name):
     meta = torch.load(path, weights_only=True)["metadata"]
     assert meta["task"] == name and meta["dataset"].startswith(f"lwail/{name}/random-")
     assert meta["steps"] >= 20_000 and meta["final_loss"] is not None
+
+
+def test_the_stacked_ensemble_equals_the_reference_over_100_steps():
+    """lwail.fast.icvf against lwail.rl.icvf, the same batches, in float64 so that only a
+    difference in the computation (not float32 rounding, which training amplifies) shows."""
+    from lwail.fast.icvf import StackedICVF
+    from lwail.rl.icvf import ICVF
+
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((2000, 11))
+    ends = np.zeros(2000, bool)
+    ends[99::100] = True
+    config = ICVFConfig(hidden=(64, 64))
+    previous = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float64)
+    try:
+        torch.manual_seed(0)
+        reference = ICVF(11, config)
+        stacked = StackedICVF(reference)  # a copy of the same initial weights
+        sampler = GoalSampler(obs, obs[::-1].copy(), ends, config, np.random.default_rng(0))
+        for _ in range(100):
+            drawn = sampler.sample(config.batch_size)  # float32, as training draws it
+            batch = ICVFBatch(**{f.name: getattr(drawn, f.name).double() for f in fields(drawn)})
+            ours = stacked.update(batch)
+            theirs = reference.update(batch)
+            for key, value in theirs.items():
+                assert abs(ours[key].item() - value.item()) <= 1e-6 * max(1.0, abs(value.item()))
+        x = torch.as_tensor(obs[:64])
+        assert torch.allclose(stacked.phi()(x), reference.phi(x), atol=1e-9)
+    finally:
+        torch.set_default_dtype(previous)
+
+
+TRAIN_SCRIPT = """
+import sys
+from pathlib import Path
+import torch
+from lwail.rl.encoders import train_task_encoder
+from lwail.rl.icvf import ICVFConfig
+from lwail.tasks import get_task
+torch.set_num_threads(1)
+train_task_encoder(get_task("hopper"), 400, 3000, ICVFConfig(hidden=(32, 32)), Path(sys.argv[1]),
+                   progress=False, checkpoint_every=50)
+"""
+
+
+def test_icvf_training_killed_and_resumed_equals_an_uninterrupted_one_bit_for_bit(tmp_path):
+    """kill -9 mid-training, then the same call: the saved phi is the uninterrupted one's."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from lwail.rl.encoders import checkpoint_path
+
+    def train(out: Path) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-c", TRAIN_SCRIPT, str(out)], env=os.environ)
+
+    whole, resumed = tmp_path / "whole.pt", tmp_path / "resumed.pt"
+    assert train(whole).wait(timeout=600) == 0
+    process = train(resumed)
+    checkpoint, deadline = checkpoint_path(resumed), time.time() + 600
+    while time.time() < deadline and not (
+        checkpoint.is_file() and torch.load(checkpoint, weights_only=True)["step"] >= 150
+    ):
+        assert process.poll() is None, "training ended before it could be interrupted"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not resumed.exists() and checkpoint.is_file()
+    assert train(resumed).wait(timeout=600) == 0
+    ours = torch.load(resumed, weights_only=True)
+    theirs = torch.load(whole, weights_only=True)
+    assert ours["state_dict"].keys() == theirs["state_dict"].keys()
+    for key, value in theirs["state_dict"].items():
+        assert torch.equal(ours["state_dict"][key], value), key
+    assert [row["icvf/loss"] for row in ours["metadata"]["log"]] == [
+        row["icvf/loss"] for row in theirs["metadata"]["log"]
+    ]
+    assert not checkpoint.exists()  # removed once phi is saved
+
+
+def test_a_checkpoint_of_other_data_is_refused(tmp_path):
+    obs = np.random.default_rng(0).standard_normal((500, 4)).astype(np.float32)
+    ends = np.zeros(500, bool)
+    config, checkpoint = ICVFConfig(hidden=(16, 16)), tmp_path / "phi.checkpoint.pt"
+    train_icvf(
+        obs, obs, ends, 60, config, progress=False, checkpoint=checkpoint, checkpoint_every=20
+    )
+    assert checkpoint.is_file()
+    with pytest.raises(UserError, match="checkpoint of another ICVF"):
+        train_icvf(obs + 1, obs, ends, 60, config, progress=False, checkpoint=checkpoint)
+
+
+@pytest.fixture(scope="module")
+def untrained_hopper_phi(tmp_path_factory, hopper_expert) -> Path:
+    """An untrained phi (an ICVF's init, seed 0) and its check, on the smoke-size random data."""
+    from lwail.cli import main
+    from lwail.data.random import random_dataset
+    from lwail.rl.encoder_check import untrained_phi
+
+    random_dataset(get_task("hopper"), size=3000)
+    path = tmp_path_factory.mktemp("untrained") / "phi.pt"
+    save_encoder(untrained_phi(11, (256, 256)), path, {"task": "hopper", "steps": 0})
+    assert main(["icvf", "check", str(path), "--task", "hopper", "--dataset-size", "3000"]) == 1
+    return path
+
+
+def test_the_check_calls_an_untrained_phi_untrained_and_writes_its_numbers(
+    untrained_hopper_phi, capsys
+):
+    from lwail.rl.encoders import check_path
+
+    record = json.loads(check_path(untrained_hopper_phi).read_text())
+    assert record["passes"] is False
+    assert record["numbers"]["cka_to_init"] == pytest.approx(1.0)
+    assert "cka_to_init < 0.5" in record["failed"]
+    assert record["expert_dataset"] == "lwail/hopper/expert-v0"  # the reward probe ran
+    assert 0 < record["numbers"]["reward_saturated"] < 1
+
+
+def test_verdict_needs_every_measured_threshold():
+    from lwail.rl.encoder_check import verdict
+
+    trained = {"cka_to_init": 0.1, "step_over_raw": 0.4, "saturated_over_expert": 0.05}
+    assert verdict(trained) == (True, [])
+    assert verdict({**trained, "step_over_raw": 0.9}) == (False, ["step_over_raw < 0.75"])
+    without_probe = {k: v for k, v in trained.items() if k != "saturated_over_expert"}
+    assert verdict(without_probe) == (True, [])
+
+
+def test_lwail_refuses_an_untrained_encoder_at_quick_scale_in_one_line(
+    untrained_hopper_phi, tmp_path, capsys
+):
+    from lwail.cli import main
+
+    out = tmp_path / "run"
+    argv = ["train", "lwail", "--scale", "quick", "--encoder", str(untrained_hopper_phi)]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "is not a trained embedding" in err
+    assert "--allow-untrained-encoder" in err and not out.exists()
+
+
+def test_a_run_on_an_encoder_records_its_check(untrained_hopper_phi, hopper_expert):
+    from helpers import smoke_config
+
+    from lwail.methods import recorded_config
+
+    config = replace(smoke_config("lwail"), encoder=str(untrained_hopper_phi))
+    check = recorded_config(config)["encoder_check"]  # smoke scale: recorded, not required
+    assert check["passes"] is False and check["numbers"]["cka_to_init"] == pytest.approx(1.0)

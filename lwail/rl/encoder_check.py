@@ -22,6 +22,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from lwail.config import CriticConfig
+from lwail.data.demonstrations import Transitions
+from lwail.rl.critic import Critic, critic_loss
 from lwail.rl.icvf import ICVF, ICVFConfig, Phi
 from lwail.tasks import Task
 
@@ -112,3 +115,130 @@ def velocity_count(task: Task) -> int:
         return int(env.unwrapped.model.nv)
     finally:
         env.close()
+
+
+PROBE_PAIRS = 1000
+"""Pairs a side in the reward probe (LWAIL's critic batch is 4000: a quarter keeps the check to a
+minute; the authors' encoders and the 20k ones stay far apart at it, encoders/README.md)."""
+
+
+def saturated_pairs(task: Task, count: int = PROBE_PAIRS, seed: int = 0) -> tuple[Tensor, Tensor]:
+    """(s, s') of random saturated actions (each component -1 or +1 of its range): the thrashing
+    LWAIL on an untrained embedding settles into (docs/algorithm.md, "ICVF budget")."""
+    env = task.make_env()
+    rng = np.random.default_rng(seed)
+    low, high = env.action_space.low, env.action_space.high
+    obs, _ = env.reset(seed=seed)
+    states, next_states = [], []
+    for _ in range(count):
+        action = np.where(rng.random(len(low)) < 0.5, low, high).astype(env.action_space.dtype)
+        next_obs, _, terminated, truncated, _ = env.step(action)
+        states.append(obs)
+        next_states.append(next_obs)
+        obs = env.reset()[0] if terminated or truncated else next_obs
+    env.close()
+    as_tensor = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
+    return as_tensor(states), as_tensor(next_states)
+
+
+def reward_probe(
+    phi: Phi,
+    expert: tuple[Tensor, Tensor],
+    uniform: tuple[Tensor, Tensor],
+    saturated: tuple[Tensor, Tensor],
+    config: CriticConfig | None = None,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Fit a critic LWAIL's way (its pretraining: `pretrain_steps` full-batch Adam steps, expert
+    pairs against uniform-random-action pairs) and compare the pseudo-reward sigmoid(-f) it pays
+    to saturated random actions, which it never saw, with what it pays the expert's pairs.
+    `saturated_over_expert` near 1: the critic cannot tell thrashing from the expert."""
+    config = config or CriticConfig()
+    generator = torch.Generator().manual_seed(seed)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        critic = Critic(phi.dim, config.hidden, config.input_form)
+    optimizer = torch.optim.Adam(critic.parameters(), lr=config.lr)
+    with torch.no_grad():
+        embedded = {
+            name: critic.pair_input(phi(s), phi(s_next))
+            for name, (s, s_next) in {
+                "expert": expert,
+                "uniform": uniform,
+                "saturated": saturated,
+            }.items()
+        }
+    x_expert = embedded["expert"][
+        torch.randint(len(embedded["expert"]), (len(embedded["uniform"]),), generator=generator)
+    ]
+    for _ in range(config.pretrain_steps):
+        loss, _ = critic_loss(critic, x_expert, embedded["uniform"], config.gp_coef, generator)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    with torch.no_grad():
+        reward = {name: float(torch.sigmoid(-critic(x)).mean()) for name, x in embedded.items()}
+    return {
+        "reward_expert": reward["expert"],
+        "reward_uniform": reward["uniform"],
+        "reward_saturated": reward["saturated"],
+        "saturated_over_expert": reward["saturated"] / reward["expert"],
+    }
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """A number's bound for a trained embedding: `value < bound` (or `>`, with `above`)."""
+
+    key: str
+    bound: float
+    above: bool = False
+
+    def passes(self, numbers: dict[str, float]) -> bool:
+        value = numbers[self.key]
+        return value > self.bound if self.above else value < self.bound
+
+    def describe(self) -> str:
+        return f"{self.key} {'>' if self.above else '<'} {self.bound:g}"
+
+
+THRESHOLDS = (
+    Threshold("cka_to_init", 0.5),
+    Threshold("step_over_raw", 0.75),
+    Threshold("saturated_over_expert", 0.5),
+)
+"""A trained embedding passes all three. Calibrated on the authors' released encoders and the
+20k-step ones (encoders/README.md gives every encoder's numbers)."""
+
+
+def check_numbers(
+    phi: Phi, task: Task, random_data: Transitions, expert: Transitions | None
+) -> dict[str, float]:
+    """Every number of the check; the reward probe's only where expert data exist."""
+    probe = ProbeStates.sample(
+        random_data.observations, random_data.next_observations, velocity_count(task)
+    )
+    numbers = embedding_numbers(phi, probe)
+    numbers["step_over_raw"] = numbers["step_ratio"] / numbers["raw_step_ratio"]
+    if expert is not None:
+        uniform = random_data_pairs(random_data)
+        expert_pairs = (
+            torch.as_tensor(expert.observations),
+            torch.as_tensor(expert.next_observations),
+        )
+        numbers.update(reward_probe(phi, expert_pairs, uniform, saturated_pairs(task)))
+    return numbers
+
+
+def random_data_pairs(data: Transitions, count: int = PROBE_PAIRS) -> tuple[Tensor, Tensor]:
+    """`count` uniform-random-action pairs of the random dataset, drawn by seed 1."""
+    index = np.sort(
+        np.random.default_rng(1).choice(len(data), min(count, len(data)), replace=False)
+    )
+    return torch.as_tensor(data.observations[index]), torch.as_tensor(data.next_observations[index])
+
+
+def verdict(numbers: dict[str, float]) -> tuple[bool, list[str]]:
+    """(passes, the thresholds it fails); a threshold whose number was not measured is skipped."""
+    failed = [t.describe() for t in THRESHOLDS if t.key in numbers and not t.passes(numbers)]
+    return not failed, failed

@@ -12,6 +12,9 @@ command that makes it (docs/algorithm.md, "ICVF budget").
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +26,14 @@ from lwail.data.random import D4RL_SIZE, random_dataset_id
 from lwail.errors import UserError
 from lwail.paths import PROJECT_ROOT, cache_dir
 from lwail.rl.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pwdice
-from lwail.rl.icvf import ICVFConfig, Phi, load_encoder, save_encoder, train_icvf
+from lwail.rl.icvf import (
+    CHECKPOINT_EVERY,
+    ICVFConfig,
+    Phi,
+    load_encoder,
+    save_encoder,
+    train_icvf,
+)
 from lwail.tasks import Task
 
 BUNDLED_ENCODERS = PROJECT_ROOT / "encoders"
@@ -64,9 +74,13 @@ def encoder_metadata(path: Path) -> dict[str, Any]:
 
 
 def encoder_provenance(config: EncoderConfig, task: Task) -> dict[str, Any]:
-    """What a run records of the ICVF phi its config names (`auto` or a file): the file and how
-    it was made, as the file says, or for one `auto` is about to train, its budget. {} for the
-    other encoders, which their config fields describe."""
+    """What a run records of the ICVF phi its config names (`auto` or a file): the file, how
+    it was made, as the file says, and its encoder check (`encoder_check`: passes, the
+    thresholds it fails, its numbers; None if never checked), or for one `auto` is about to
+    train, its budget. {} for the other encoders, which their config fields describe.
+
+    With `encoder_check="require"`, a phi that fails the check is refused here, before the run
+    writes anything; one never checked is checked now (a minute) and the record kept beside it."""
     if config.encoder in ("none", "pwdice", "curl"):
         return {}
     if config.encoder == "auto":
@@ -80,11 +94,35 @@ def encoder_provenance(config: EncoderConfig, task: Task) -> dict[str, Any]:
             made = encoder_metadata(path)
         except Exception:  # an unreadable file is refused with its reason when the run loads it
             made = {}
+    check = recorded_check(path, task) if path.is_file() else None
+    if config.encoder_check == "require" and path.is_file():
+        check = check or checked_now(path, task, config.random_dataset_size)
+        if not check["passes"]:
+            raise UserError(
+                f"encoder {path} is not a trained embedding (fails {', '.join(check['failed'])}; "
+                f"`lwail icvf check {path} --task {task.name}`): train one with "
+                f"`lwail icvf train {task.name}`, or pass --allow-untrained-encoder to run on it "
+                "on purpose"
+            )
     return {
         "encoder_path": str(path),
         "encoder_steps": made.get("steps"),
         "encoder_dataset": made.get("dataset"),
+        "encoder_check": None
+        if check is None
+        else {key: check[key] for key in ("passes", "failed", "numbers")},
     }
+
+
+def checked_now(path: Path, task: Task, dataset_size: int) -> dict[str, Any]:
+    """Run the check and keep its record beside the encoder where that folder is writable."""
+    from lwail.io import write_json
+
+    print(f"checking encoder {path} (lwail icvf check)")
+    record = check_encoder(path, task, dataset_size)
+    with contextlib.suppress(OSError):
+        write_json(check_path(path), record)
+    return record
 
 
 def icvf_encoder_path(task: Task, steps: int, dataset_size: int, config: ICVFConfig) -> Path:
@@ -111,6 +149,7 @@ def train_task_encoder(
     device: str = "cpu",
     seed: int = 0,
     progress: bool = True,
+    checkpoint_every: int = CHECKPOINT_EVERY,
 ) -> Phi:
     """Train ICVF on the task's random dataset (made if missing), save phi at `path`.
 
@@ -143,6 +182,7 @@ def train_task_encoder(
             progress=progress,
             checkpoint=checkpoint,
             on_log=lambda step, phi: embedding_numbers(phi, probe),
+            checkpoint_every=checkpoint_every,
         )
         save_encoder(
             model.phi().cpu(),
@@ -234,3 +274,61 @@ def embed(encoder: nn.Module, obs: Tensor) -> Tensor:
     """phi(obs) without gradients: the encoder is frozen downstream."""
     with torch.no_grad():
         return encoder(obs)
+
+
+def check_path(encoder: Path) -> Path:
+    """Where an encoder's check is written: `<name>.check.json` beside it."""
+    return encoder.with_name(f"{encoder.stem}.check.json")
+
+
+def file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def check_encoder(path: Path, task: Task, dataset_size: int = D4RL_SIZE) -> dict[str, Any]:
+    """Run the encoder check (`lwail.rl.encoder_check`) of the phi at `path` on the task's
+    random transitions (D4RL's 1M) and, where they are local, its expert episodes (the reward
+    probe).
+    Returns the record `lwail icvf check` writes beside the encoder; `recorded_check` reads it."""
+    from lwail.data.demonstrations import transitions
+    from lwail.data.store import load_episodes, local_dataset_ids
+    from lwail.rl.encoder_check import THRESHOLDS, check_numbers, verdict
+
+    phi = load_encoder(path, task.obs_dim)
+    random_id = random_dataset_id(task, dataset_size)
+    local = local_dataset_ids()
+    if random_id not in local:
+        size = "" if dataset_size == D4RL_SIZE else f" --size {dataset_size}"
+        raise UserError(
+            f"the encoder check needs {random_id}: make it with "
+            f"`lwail data random {task.name}{size}`"
+        )
+    expert_id = f"lwail/{task.name}/expert-v0"
+    expert = transitions(load_episodes(expert_id, task)) if expert_id in local else None
+    numbers = check_numbers(phi, task, transitions(load_episodes(random_id, task)), expert)
+    passes, failed = verdict(numbers)
+    return {
+        "encoder": str(path),
+        "encoder_sha256": file_digest(path),
+        "task": task.name,
+        "random_dataset": random_id,
+        "expert_dataset": expert_id if expert is not None else None,
+        "numbers": numbers,
+        "thresholds": [t.describe() for t in THRESHOLDS],
+        "passes": passes,
+        "failed": failed,
+    }
+
+
+def recorded_check(path: Path, task: Task) -> dict[str, Any] | None:
+    """The check written beside the encoder, if it was made of this very file for this task."""
+    record_path = check_path(path)
+    try:
+        record = json.loads(record_path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict):
+        return None
+    if record.get("encoder_sha256") != file_digest(path) or record.get("task") != task.name:
+        return None
+    return record

@@ -271,6 +271,7 @@ def train_icvf(
     checkpoint: Path | None = None,
     on_log: Callable[[int, Phi], dict[str, float]] | None = None,
     log_every: int = 10_000,
+    checkpoint_every: int = CHECKPOINT_EVERY,
 ) -> tuple[StackedICVF, list[dict[str, float]]]:
     """Train an ICVF for `steps` gradient steps; returns it (`.phi()` is what LWAIL keeps) and
     the log: the batch's loss stats every 1000 steps, and every `log_every` steps what
@@ -278,7 +279,7 @@ def train_icvf(
 
     It runs the stacked ensemble (`lwail.fast.icvf`, equal to `ICVF` here). With `checkpoint`,
     its whole state (networks, targets, Adam, the sampler's generator, the log) is written there
-    every CHECKPOINT_EVERY steps, and a call with the same data, config and seed resumes from
+    every `checkpoint_every` steps, and a call with the same data, config and seed resumes from
     it: the result equals an uninterrupted run's bit for bit. The caller removes it.
     Seeded by `seed` alone, in a forked RNG: training leaves the caller's random state as it was.
     """
@@ -329,7 +330,7 @@ def train_icvf(
                 print(log_line(row, steps, rate), flush=True)
             log.append(row)
             bar.set_postfix(loss=f"{row['icvf/loss']:.4f}")
-        if checkpoint is not None and step % CHECKPOINT_EVERY == 0 and step < steps:
+        if checkpoint is not None and step % checkpoint_every == 0 and step < steps:
             state = {
                 "identity": identity,
                 "step": step,
