@@ -24,7 +24,8 @@ expert_zip() {
     hopper) echo "$EXPERTS/tqc-Hopper-v3.zip" ;;
     halfcheetah) echo "$EXPERTS/tqc-HalfCheetah-v3.zip" ;;
     walker2d) echo "$EXPERTS/tqc-Walker2d-v3.zip" ;;
-    ant | ant-no-contacts) echo "$EXPERTS/trpo-Ant-v3.zip" ;;
+    # RL Zoo's Ant expert acts on normalized observations: its statistics are named explicitly
+    ant | ant-no-contacts) echo "$EXPERTS/trpo-Ant-v3.zip --vecnormalize $EXPERTS/trpo-Ant-v3-vecnormalize.pkl" ;;
     *) echo "bench/evidence.sh: no expert policy for task $1" >&2; exit 2 ;;
   esac
 }
@@ -38,7 +39,7 @@ for task in ${tasks//,/ }; do
     $LWAIL data random "$task" --size 1000000 2>&1 | log_to "$logs/data-random-$task.log"
   fi
   if [ ! -e "$home/lwail/$task/expert-v0" ]; then
-    $LWAIL data expert "$task" --policy "$(expert_zip "$task")" --episodes 10 --stochastic 2>&1 |
+    $LWAIL data expert "$task" --policy $(expert_zip "$task") --episodes 10 --stochastic 2>&1 |
       log_to "$logs/data-expert-$task.log"
   fi
 done

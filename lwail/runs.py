@@ -272,11 +272,18 @@ def row_numbers(row: Mapping[str, Any]) -> dict[str, float]:
     }
 
 
+STATUSES = ("running", "complete", "failed")
+
+
 def read_status(out: Path) -> dict[str, Any] | None:
+    """status.json's content; None where it is missing, unreadable or not a run's status."""
     try:
-        return json.loads((out / "status.json").read_text())
-    except (OSError, json.JSONDecodeError):
+        status = json.loads((out / "status.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
+    if not isinstance(status, dict) or status.get("status") not in STATUSES:
+        return None
+    return status
 
 
 def run_state(out: Path) -> str | None:
@@ -289,8 +296,12 @@ def run_state(out: Path) -> str | None:
     return status
 
 
+RUN_FILES = ("config.json", "status.json", "curve.csv", "train.csv", CHECKPOINT, "error.log")
+"""The files a run writes (its events files aside): a folder holding any of them holds a run."""
+
+
 def is_run_folder(out: Path) -> bool:
-    return (out / "config.json").is_file() or (out / "status.json").is_file()
+    return any((out / name).is_file() for name in RUN_FILES) or any(out.glob(EVENTS))
 
 
 def beside(out: Path, suffix: str) -> Path:
@@ -328,12 +339,13 @@ class Run:
     that a crash cut short, `finish_swap`), so a run whose set-up fails on bad input (a missing
     dataset, a wrong encoder) leaves no folder behind; `finish` or `fail` end it.
 
-    One writer per folder: `begin` takes the folder's lock (`lwail.lock`), `finish` and `fail`
-    release it, and a folder in use is refused. A folder whose unfinished run (not `complete`)
-    left a checkpoint resumes from it if the run is the same method and config (`begin` says
-    so) and is refused if not. `force` starts over, in a folder beside the old run
-    (`<out>.new`) that takes the old one's place only when it completes: a failing rerun leaves
-    the old run as it was.
+    One writer per folder: `begin` takes the folder's lock (`lwail.lock`), then checks that the
+    folder is free, `finish` and `fail` release it; a folder in use, a complete run and run
+    files whose status.json cannot be read are refused (the latter two but with `force`). A
+    folder whose unfinished run (not `complete`) left a checkpoint resumes from it if the
+    checkpoint is of the same method and config (`begin` says so) and is refused if not.
+    `force` starts over, in a folder beside the old run (`<out>.new`) that takes the old one's
+    place only when it completes: a failing rerun leaves the old run as it was.
     """
 
     def __init__(
@@ -358,19 +370,12 @@ class Run:
                 "it, or pass another --out"
             )
         finish_swap(out)
-        foreign = out.is_dir() and not is_run_folder(out)
-        if foreign and any(not p.name.startswith(".") for p in out.iterdir()):
-            raise UserError(
-                f"{out} is not empty and holds no run (no config.json or status.json); "
-                "pass a new or empty folder as --out"
-            )
-        status = read_status(out)
-        if status and status.get("status") == "complete" and not force:
-            raise UserError(f"{out} already holds a complete run; pass --force or another --out")
         self.target = out
         """Where the run ends up; `out` is where it writes, `<target>.new` when it replaces
         another run (`force`)."""
-        self.staged = force and is_run_folder(out)
+        self.force = force
+        # Refused before the method's set-up work; `begin` checks again under the lock.
+        self.staged = self._replaces_a_run()
         self.out = beside(out, STAGED) if self.staged else out
         self.method, self.config = method, config
         self.labels = labels or {}
@@ -384,6 +389,33 @@ class Run:
         self._events: SummaryWriter | None = None
         self._tracked: WandbRun | None = None
 
+    def _replaces_a_run(self) -> bool:
+        """Whether the run goes beside another run that it replaces when it completes
+        (`force`); a UserError where the folder may not be written: it holds something other
+        than a run, a complete run (without `force`), or run files whose status cannot be read
+        (without `force`: what they hold is unknown, so they are never wiped)."""
+        out = self.target
+        if not out.is_dir():
+            return False
+        if not is_run_folder(out):
+            if any(not p.name.startswith(".") for p in out.iterdir()):
+                raise UserError(
+                    f"{out} is not empty and holds no run (no config.json or status.json); "
+                    "pass a new or empty folder as --out"
+                )
+            return False
+        if self.force:
+            return True
+        status = read_status(out)
+        if status is None:
+            raise UserError(
+                f"{out} holds run files but its status.json is missing or unreadable; pass "
+                "--force to replace that run, or another --out"
+            )
+        if status["status"] == "complete":
+            raise UserError(f"{out} already holds a complete run; pass --force or another --out")
+        return False
+
     def record_config(self, config: dict[str, Any]) -> None:
         """Add to the config to record, before `begin`: for methods that resolve defaults at
         run time (imitation's tuned values for the task); what it held (the expert data's and
@@ -393,7 +425,8 @@ class Run:
         self.config = {**self.config, **config}
 
     def begin(self, resumable: bool = False) -> bool:
-        """Take the folder's lock, then resume or start: True if the folder holds a checkpoint of
+        """Take the folder's lock, check under it that the folder is free (`_replaces_a_run`),
+        then resume or start: True if the folder holds a checkpoint of
         this method and config and the caller can resume from it (`resumable`), which it then
         loads (`lwail.experiments.checkpoint`); else clear a previous attempt's files and write
         config.json. A checkpoint of another method or config is refused."""
@@ -403,6 +436,10 @@ class Run:
         self.target.mkdir(parents=True, exist_ok=True)
         self.lock.acquire()
         try:
+            # Under the lock, atomic with taking it: another writer may have started or
+            # completed a run here since this Run was made.
+            self.staged = self._replaces_a_run()
+            self.out = beside(self.target, STAGED) if self.staged else self.target
             if self.staged:
                 shutil.rmtree(self.out, ignore_errors=True)  # an earlier forced attempt's
                 self.out.mkdir()
@@ -468,6 +505,11 @@ class Run:
                 f"{self.out} holds an unfinished run of another config "
                 f"({'; '.join(differences[:3])}); pass --force to start over, or another --out"
             )
+        # config.json alone does not say whose the checkpoint is (one copied in from another
+        # folder): its own identity must be this run's, before anything is written
+        from lwail.experiments.checkpoint import check_checkpoint
+
+        check_checkpoint(self)
         return True
 
     @property

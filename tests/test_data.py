@@ -422,8 +422,9 @@ def test_cli_random_import_and_list(random_episodes, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "lwail/hopper/random-n150-s4-v0: " in out and "150 steps" in out
     assert f"lwail/hopper/hop-file-v0: {len(random_episodes)} episodes, 300 steps" in out
-    with pytest.raises(UserError, match="unknown task"):
+    with pytest.raises(SystemExit) as refused:  # argparse's choices: one line, exit 2
         run_cli("data", "random", "hoppa")
+    assert refused.value.code == 2 and "invalid choice: 'hoppa'" in capsys.readouterr().err
 
 
 def test_cli_expert_prints_each_return_and_the_mean(sb3_zip, capsys):

@@ -39,7 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("task", metavar="TASK", choices=names, help=tasks)
     p.add_argument("--policy", required=True, help="SB3 .zip file, or 'waypoint' for maze2d")
     p.add_argument(
-        "--vecnormalize", help="VecNormalize .pkl (default: <zip stem>-vecnormalize.pkl)"
+        "--vecnormalize",
+        help="VecNormalize .pkl, a pickle: loaded only when named here (a zip with "
+        "<zip stem>-vecnormalize.pkl beside it is refused without it)",
     )
     p.add_argument("--episodes", type=int, default=10, help="default: %(default)s")
     sampling = p.add_mutually_exclusive_group()
@@ -174,9 +176,9 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from lwail.data.store import datasets_root, local_dataset_ids, verify_local
+    from lwail.data.store import dataset_folders, datasets_root, verify_local
 
-    local = local_dataset_ids()
+    local = dataset_folders()
     if args.dataset_id is not None and args.dataset_id not in local:
         known = ", ".join(local) or "none"
         raise UserError(f"unknown dataset {args.dataset_id}; local datasets: {known}")

@@ -1,8 +1,10 @@
 """Expert policies that record demonstrations: SB3 zips, the maze2d waypoint controller.
 
 Security: SB3 zips hold cloudpickled objects and VecNormalize statistics are a pickle; unpickling
-runs arbitrary code, so these load only from a path the user names (the statistics found beside a
-named zip, `<stem>-vecnormalize.pkl`, count as named with it). Nothing is fetched or searched for.
+runs arbitrary code, so these load only from a path the user names: statistics beside a named zip
+(`<stem>-vecnormalize.pkl`, where the RL Zoo puts them) are not loaded unless named too
+(`--vecnormalize`); the zip is refused until they are, since its policy acts on normalized
+observations. Nothing is fetched or searched for.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ def load_policy(
     """The policy named by `spec`: "waypoint" (maze2d tasks) or a policy file.
 
     `.zip`: a Stable-Baselines3 / sb3-contrib model (TQC, SAC, TD3, TRPO, PPO, ...), gym-era RL
-    Zoo zips included, with VecNormalize statistics from `vecnormalize` or beside the zip.
+    Zoo zips included, with VecNormalize statistics from `vecnormalize` only.
     Stochastic actions come from SB3's sampling (torch's global generator) or, for the waypoint
     controller, N(0, 0.5) noise from a generator seeded with `seed`.
     """
@@ -194,6 +196,15 @@ def _adapter(model_dim: int, task: Task, path: Path) -> Callable[[np.ndarray], n
 def _sb3_policy(
     path: Path, task: Task, deterministic: bool, vecnormalize: str | Path | None
 ) -> Policy:
+    beside = path.with_name(f"{path.stem}-vecnormalize.pkl")
+    if vecnormalize is None and beside.is_file():
+        raise UserError(
+            f"policy {path} has VecNormalize statistics beside it, a pickle loaded only if "
+            f"named: `lwail data expert --vecnormalize {beside}` if you trust it"
+        )
+    stats = Path(vecnormalize) if vecnormalize is not None else None
+    if stats is not None and not stats.is_file():
+        raise UserError(f"VecNormalize statistics {stats} do not exist")
     model = _load_model(path)
     adapt = _adapter(int(np.prod(model.observation_space.shape)), task, path)
     act_dim = int(np.prod(model.action_space.shape))
@@ -201,10 +212,6 @@ def _sb3_policy(
         raise UserError(
             f"policy {path} outputs {act_dim}-dim actions, task {task.name} has {task.act_dim}"
         )
-    beside = path.with_name(f"{path.stem}-vecnormalize.pkl")
-    stats = Path(vecnormalize) if vecnormalize is not None else beside if beside.is_file() else None
-    if stats is not None and not stats.is_file():
-        raise UserError(f"VecNormalize statistics {stats} do not exist")
     normalize = _normalizer(stats) if stats is not None else (lambda obs: obs)
 
     def act(obs: np.ndarray) -> np.ndarray:

@@ -279,7 +279,13 @@ def verify_dataset(dataset: minari.MinariDataset, dataset_id: str) -> bool:
     """Check a dataset's data files against the checksums written when it was made: True if
     they match, False if it has none (made before lwail wrote them, or not by lwail); a
     mismatch is a UserError naming the file."""
-    recorded = dataset.storage.metadata.get(METADATA_KEY, {}).get("checksums")
+    ours = dataset.storage.metadata.get(METADATA_KEY, {})
+    recorded = ours.get("checksums") if isinstance(ours, dict) else "none"
+    if not isinstance(recorded, dict | None):
+        raise UserError(
+            f"dataset {dataset_id}: its {METADATA_KEY!r} metadata is not what lwail writes "
+            "(corrupted or changed since it was made); make the dataset again"
+        )
     if recorded is None:
         return False
     found = checksums(dataset.storage.data_path)
@@ -316,6 +322,27 @@ def local_dataset_ids() -> list[str]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a misconfigured folder is skipped, not an error here
         return sorted(minari.list_local_datasets())
+
+
+def dataset_folders() -> list[str]:
+    """Ids of every dataset folder (one holding `data/`) under `datasets_root()`, sorted, those
+    whose metadata Minari cannot read included: `local_dataset_ids` skips them, a check must
+    not."""
+    root = datasets_root()
+    found = []
+
+    def visit(folder: Path) -> None:
+        for child in folder.iterdir():
+            if not child.is_dir() or child.name.startswith("."):  # staging folders are hidden
+                continue
+            if (child / "data").is_dir():
+                found.append(child.relative_to(root).as_posix())
+            else:
+                visit(child)
+
+    if root.is_dir():
+        visit(root)
+    return sorted(found)
 
 
 def dataset_metadata(dataset_id: str) -> dict[str, Any]:

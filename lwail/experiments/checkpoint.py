@@ -5,7 +5,10 @@ resumes it as if it had never stopped.
 of the off-policy loop (`lwail.fast.loop`: LWAIL and its variants, TD3, PWIL) and of IQ-Learn's
 (`baselines.iqlearn`), and deleted when the run completes (`--keep-checkpoint` keeps it). It
 holds tensors (numpy arrays become tensors) and plain containers only, and loads with
-`torch.load(weights_only=True)`: a checkpoint cannot run code. Every loop saves here the step,
+`torch.load(weights_only=True)`: a checkpoint cannot run code. It carries its run's identity
+(`identity`: the format, the method, a hash of the recorded config), and its step is its last
+evaluation's: a checkpoint of another run, copied in, or edited, is refused before the run
+resumes (`check_checkpoint`). Every loop saves here the step,
 the run's curve and train rows and wall time, its pending train.csv means, torch's global RNGs
 and the training env between two steps (`env_state`); the loop adds its own parts: the
 learner (networks, optimizers, counters, generator), the replay buffer's filled rows, the reward
@@ -28,7 +31,10 @@ versions and thread count (elsewhere float rounding may differ, as it would for 
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -41,7 +47,19 @@ from lwail.errors import UserError
 from lwail.io import write_with
 from lwail.runs import CHECKPOINT, Run, TrainStats
 
-FORMAT = 1
+FORMAT = 2
+"""The checkpoint layout this version writes and reads; 2 added `identity`."""
+
+
+def identity(run: Run) -> dict[str, Any]:
+    """What makes a checkpoint `run`'s: the format, the method and the SHA-256 of the config
+    (its JSON, as config.json records it)."""
+    config = json.dumps(run.config, sort_keys=True, default=str)
+    return {
+        "format": FORMAT,
+        "method": run.method,
+        "config_sha256": hashlib.sha256(config.encode()).hexdigest(),
+    }
 
 
 def save_checkpoint(
@@ -52,6 +70,7 @@ def save_checkpoint(
     a library's logger writes train.csv (SB3's PPO, `baselines.common.TrainLog`)."""
     state = {
         "format": FORMAT,
+        "identity": identity(run),
         "step": step,
         "run": run.state_dict(),
         "train_stats": stats_log.state_dict() if stats_log is not None else None,
@@ -62,19 +81,53 @@ def save_checkpoint(
     write_with(run.out / CHECKPOINT, lambda tmp: torch.save(state, tmp))
 
 
+def _read(path: Path, mmap: bool = False) -> Any:
+    try:
+        return torch.load(path, weights_only=True, mmap=mmap)
+    except Exception as exc:  # cut short or foreign: only a fresh start is left
+        raise UserError(
+            f"cannot read checkpoint {path}: {type(exc).__name__}; pass --force to start over"
+        ) from None
+
+
+def _check_state(run: Run, path: Path, state: Any) -> None:
+    """A UserError unless `state` is a checkpoint of `run` in this version's format whose
+    step is that of its last evaluation (every loop saves it right after evaluating)."""
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        raise UserError(f"{path} is not a checkpoint this version reads; pass --force")
+    theirs, ours = state.get("identity"), identity(run)
+    if theirs != ours:
+        same_method = isinstance(theirs, dict) and theirs.get("method") == ours["method"]
+        whose = f"another {ours['method']} config" if same_method else f"not {ours['method']}"
+        raise UserError(
+            f"{path} is a checkpoint of another run ({whose}); pass --force to start over, or "
+            "another --out"
+        )
+    try:
+        last = state["run"]["curve"][-1]["step"]
+    except (KeyError, IndexError, TypeError):
+        last = None
+    if state.get("step") != last:
+        raise UserError(
+            f"{path} says step {state.get('step')!r} but its curve ends at step {last!r} "
+            "(changed since it was saved); pass --force to start over"
+        )
+
+
+def check_checkpoint(run: Run) -> None:
+    """Refuse the run folder's checkpoint unless it is `run`'s (`_check_state`), before the run
+    begins: its tensors are mapped, not read."""
+    path = run.out / CHECKPOINT
+    _check_state(run, path, _read(path, mmap=True))
+
+
 def load_checkpoint(run: Run, stats_log: TrainStats | None) -> dict[str, Any]:
     """The run folder's checkpoint, with the shared parts restored: the run's rows and wall
     time, the pending train.csv means, torch's global RNGs; one line says from which step. The
     caller restores its own."""
     path = run.out / CHECKPOINT
-    try:
-        state = torch.load(path, weights_only=True)
-    except Exception as exc:  # cut short or foreign: only a fresh start is left
-        raise UserError(
-            f"cannot read checkpoint {path}: {type(exc).__name__}; pass --force to start over"
-        ) from None
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
-        raise UserError(f"{path} is not a checkpoint this version reads; pass --force")
+    state = _read(path)
+    _check_state(run, path, state)
     run.load_state_dict(state["run"], state["step"])
     tqdm.write(f"resuming from step {state['step']} ({path})")  # above a bar, if one is drawn
     if stats_log is not None:
