@@ -13,7 +13,6 @@ Usage: python bench/estimate.py   (prints a Markdown table)
 from __future__ import annotations
 
 import json
-import re
 import sys
 from pathlib import Path
 
@@ -47,12 +46,10 @@ def quick_hours(method: str) -> float:
 
 
 def icvf_hours(task: str) -> float:
-    """Paper-scale ICVF of `task` (its own budget) from the quick ICVF's tqdm log on Hopper (its
-    last elapsed time, 20k steps)."""
-    log = (QUICK / "logs" / "icvf-hopper.log").read_text()
-    minutes, seconds = map(int, re.findall(r"20000/20000 \[(\d+):(\d+)<", log)[-1])
-    paper, quick = get_task(task).paper_icvf_steps, SCALES["quick"]["icvf_steps"]
-    return (minutes * 60 + seconds) / 3600 * paper / quick
+    """ICVF of `task` at its budget, at the stacked ensemble's measured rate on one core
+    (`bench/icvf.py`'s bench/results/icvf.json)."""
+    rate = json.loads((ROOT / "bench" / "results" / "icvf.json").read_text())
+    return get_task(task).paper_icvf_steps / rate["stacked_steps_per_s"] / 3600
 
 
 def main() -> int:

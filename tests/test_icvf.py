@@ -265,7 +265,7 @@ def test_the_check_calls_an_untrained_phi_untrained_and_writes_its_numbers(
     record = json.loads(check_path(untrained_hopper_phi).read_text())
     assert record["passes"] is False
     assert record["numbers"]["cka_to_init"] == pytest.approx(1.0)
-    assert "cka_to_init < 0.5" in record["failed"]
+    assert "cka_to_init < 0.45" in record["failed"]
     assert record["expert_dataset"] == "lwail/hopper/expert-v0"  # the reward probe ran
     assert 0 < record["numbers"]["reward_saturated"] < 1
 
@@ -273,11 +273,13 @@ def test_the_check_calls_an_untrained_phi_untrained_and_writes_its_numbers(
 def test_verdict_needs_every_measured_threshold():
     from lwail.rl.encoder_check import verdict
 
-    trained = {"cka_to_init": 0.1, "step_over_raw": 0.4, "saturated_over_expert": 0.05}
-    assert verdict(trained) == (True, [])
-    assert verdict({**trained, "step_over_raw": 0.9}) == (False, ["step_over_raw < 0.75"])
-    without_probe = {k: v for k, v in trained.items() if k != "saturated_over_expert"}
-    assert verdict(without_probe) == (True, [])
+    trained = {"cka_to_init": 0.1, "step_over_raw": 0.4, "saturated_over_expert": 0.9}
+    assert verdict(trained) == (True, [])  # the probe is reported, not judged
+    assert verdict({**trained, "step_over_raw": 0.9}) == (False, ["step_over_raw < 0.875"])
+    assert verdict({**trained, "cka_to_init": 0.8, "step_over_raw": 0.9}) == (
+        False,
+        ["cka_to_init < 0.45", "step_over_raw < 0.875"],
+    )
 
 
 def test_lwail_refuses_an_untrained_encoder_at_quick_scale_in_one_line(

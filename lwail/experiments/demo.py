@@ -98,7 +98,7 @@ def run_demo(config: DemoConfig) -> Path:
     from lwail.report.build import build_report
     from lwail.rl.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.runs import git_commit, machine, read_status
-    from lwail.tasks import get_task
+    from lwail.tasks import ICVF_STEPS, get_task
 
     if not config.expert.is_file():
         raise UserError(
@@ -125,6 +125,10 @@ def run_demo(config: DemoConfig) -> Path:
             if not path.is_file():
                 train_task_encoder(task, icvf, size, encoder.icvf, path)
             print(f"  encoder: {path}")
+            print(
+                f"  not a trained embedding: {icvf} ICVF steps check the pipeline; LWAIL's "
+                f"encoder trains {ICVF_STEPS} (`lwail icvf check` tells them apart)"
+            )
         with steps(f"{len(trials)} runs: {', '.join(r.label for r in suite.rows)} x seeds"):
             summary = run_trials(
                 trials, storage=config.results, executor=config.executor, num_cpus=config.num_cpus

@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from lwail.rl.icvf import ICVF, ICVFBatch, ICVFConfig, Phi, expectile_loss
+from lwail.rl.icvf import ICVF, ICVFBatch, ICVFConfig, Phi, expectile_loss, gradient_step
 
 HEADS = ("phi", "psi", "T", "A", "B")
 """Each member's networks, in `MultilinearVF`'s attribute names."""
@@ -138,13 +138,7 @@ class StackedICVF(nn.Module):
     def update(self, batch: ICVFBatch) -> dict[str, Tensor]:
         """One gradient step and target update, as `ICVF.update`."""
         loss, info = self.loss(batch)
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        self.optimizer.step()
-        with torch.no_grad():
-            torch._foreach_lerp_(
-                list(self.targets.parameters()), list(self.members.parameters()), self.config.tau
-            )
+        gradient_step(self.optimizer, loss, self.members, self.targets, self.config.tau)
         return info
 
     def training_state(self) -> dict[str, Any]:

@@ -88,7 +88,7 @@ def velocity_share(phi: Phi, probe: ProbeStates) -> float:
     """Share of sum_k E||d phi / d s_k|| * std(s_k) that falls on the velocity dims."""
     states = probe.obs[:256]
     jacobian = torch.func.vmap(torch.func.jacrev(phi))(states)  # (N, d_out, obs)
-    sensitivity = jacobian.norm(dim=1).mean(0) * probe.obs.std(0)
+    sensitivity = jacobian.detach().norm(dim=1).mean(0) * probe.obs.std(0)
     return float(sensitivity[probe.velocity_dims].sum() / sensitivity.sum())
 
 
@@ -203,12 +203,16 @@ class Threshold:
 
 
 THRESHOLDS = (
-    Threshold("cka_to_init", 0.5),
-    Threshold("step_over_raw", 0.75),
-    Threshold("saturated_over_expert", 0.5),
+    Threshold("cka_to_init", 0.45),
+    Threshold("step_over_raw", 0.875),
 )
-"""A trained embedding passes all three. Calibrated on the authors' released encoders and the
-20k-step ones (encoders/README.md gives every encoder's numbers)."""
+"""A trained embedding passes both. Calibrated on the authors' released encoders (CKA to init
+0.02-0.28, step over raw 0.42-0.83 on HalfCheetah, Hopper, Walker2d) and the 20k-step ones
+(0.56-0.82 and 0.90-1.05): encoders/README.md gives every encoder's numbers. Walker2d sets both
+bounds (the authors' 0.28 and 0.83 against the 20k one's 0.56 and 0.90). The reward probe is
+reported but decides nothing: fitted against uniform random actions alone, it pays saturated
+actions little on every encoder (Hopper: 0.048 of the expert's reward on the authors' phi, 0.064
+on the 20k one)."""
 
 
 def check_numbers(

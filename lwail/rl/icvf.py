@@ -209,6 +209,22 @@ class GoalSampler:
         )
 
 
+def gradient_step(
+    optimizer: torch.optim.Optimizer,
+    loss: Tensor,
+    members: nn.Module,
+    targets: nn.Module,
+    tau: float,
+) -> None:
+    """One optimizer step on `loss`, then every target parameter moved `tau` of the way to its
+    member's (the soft update, every step)."""
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()
+    with torch.no_grad():
+        torch._foreach_lerp_(list(targets.parameters()), list(members.parameters()), tau)
+
+
 class ICVF(nn.Module):
     """The ensemble, its target copy and the optimizer: `update(batch) -> dict[str, float]`."""
 
@@ -235,13 +251,7 @@ class ICVF(nn.Module):
         loss, info = icvf_loss(
             self.members, self.targets, batch, self.config.gamma, self.config.expectile
         )
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        self.optimizer.step()
-        with torch.no_grad():
-            torch._foreach_lerp_(
-                list(self.targets.parameters()), list(self.members.parameters()), self.config.tau
-            )
+        gradient_step(self.optimizer, loss, self.members, self.targets, self.config.tau)
         return info
 
 
@@ -327,7 +337,7 @@ def train_icvf(
             if on_log is not None and (step % log_every == 0 or step == steps):
                 row.update(on_log(step, model.phi()))
                 rate = (step - done) / max(time.time() - start, 1e-9)
-                print(log_line(row, steps, rate), flush=True)
+                tqdm.write(log_line(row, steps, rate))  # on its own line, above the bar
             log.append(row)
             bar.set_postfix(loss=f"{row['icvf/loss']:.4f}")
         if checkpoint is not None and step % checkpoint_every == 0 and step < steps:
