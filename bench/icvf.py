@@ -1,5 +1,5 @@
-"""ICVF training speed: the stacked ensemble (`lwail.fast.icvf`, what `lwail icvf train` runs)
-against the reference (`lwail.rl.icvf.ICVF`, the implementation it replaced), in one process on
+"""ICVF training speed: the stacked ensemble (`lwail.fast.stacked_icvf`, what `lwail icvf train`
+runs) against the reference (`lwail.rl.icvf.ICVF`, the implementation it replaced), in one process on
 one torch thread, on the same batches, in alternating rounds so that a busy machine slows both
 alike. Also what bounds a step: its float32 matmul arithmetic, against this core's matmul rate.
 
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lwail.fast.icvf import StackedICVF
+from lwail.fast.stacked_icvf import StackedICVF
 from lwail.io import write_json
 from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig
 from lwail.runs import cpu_model, cpu_simd

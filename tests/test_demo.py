@@ -79,7 +79,10 @@ def test_an_icvf_is_the_same_on_one_thread_as_on_two(tmp_path: Path) -> None:
     assert one["state_dict"].keys() == two["state_dict"].keys()
     for name, weights in one["state_dict"].items():
         assert weights.numpy().tobytes() == two["state_dict"][name].numpy().tobytes(), name
-    del one["metadata"]["wall_time_s"], two["metadata"]["wall_time_s"]
+    for made in (one["metadata"], two["metadata"]):
+        del made["wall_time_s"]
+        for row in made["log"]:
+            row.pop("wall_time_s", None)
     assert {**one, "state_dict": None} == {**two, "state_dict": None}
 
 

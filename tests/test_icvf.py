@@ -151,9 +151,9 @@ def test_the_bundled_encoders_load_and_say_how_they_were_made(name):
 
 
 def test_the_stacked_ensemble_equals_the_reference_over_100_steps():
-    """lwail.fast.icvf against lwail.rl.icvf, the same batches, in float64 so that only a
+    """lwail.fast.stacked_icvf against lwail.rl.icvf, the same batches, in float64 so that only a
     difference in the computation (not float32 rounding, which training amplifies) shows."""
-    from lwail.fast.icvf import StackedICVF
+    from lwail.fast.stacked_icvf import StackedICVF
     from lwail.rl.icvf import ICVF
 
     rng = np.random.default_rng(0)

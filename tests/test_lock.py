@@ -4,6 +4,7 @@ the way a user's does, so nothing here asks one)."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 
 import pytest
@@ -44,9 +45,12 @@ def test_every_pin_is_a_release_pypi_can_serve():
 
 @pytest.mark.parametrize("build", ["cpu", "cu126"])
 def test_setup_installs_torchs_build_from_pytorchs_index_before_the_lock(build):
+    # the Makefile's default index, whatever this machine's CI sets (.ci/run empties it)
+    env = {key: value for key, value in os.environ.items() if key != "TORCH_INDEX"}
     dry_run = subprocess.run(
         ["make", "-n", "-B", "setup", f"TORCH={build}"],
         cwd=PROJECT_ROOT,
+        env=env,
         capture_output=True,
         text=True,
         check=True,

@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--vecnormalize",
         help="VecNormalize .pkl, a pickle: loaded only when named here (a zip with "
-        "<zip stem>-vecnormalize.pkl beside it is refused without it)",
+        "<zip stem>-vecnormalize.pkl beside it is refused without it; default: none)",
     )
     p.add_argument("--episodes", type=int, default=10, help="default: %(default)s")
     sampling = p.add_mutually_exclusive_group()

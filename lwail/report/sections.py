@@ -372,7 +372,7 @@ def own_grids(scores: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame]]:
     (`cells.cell_matches`: whichever command made a run), one run per seed; then the runs that
     no grid takes and no paper table's suite made, by method and setting. Columns are tasks,
     not the paper's columns: `ant` (105 dims) and `ant-no-contacts` (27) are apart."""
-    from lwail.experiments.suites import suite_names
+    from lwail.experiments.suites import load_suite, suite_names
 
     by_task = scores.assign(column=scores["task"])
     names = tuple(sorted(set(scores["suite"]) - set(paper_grids()) - {NO_SUITE}))
@@ -384,8 +384,8 @@ def own_grids(scores: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame]]:
         seeds = mine.groupby(["row", "column"])["seed"].nunique()
         many = f"{seeds.min()}" if seeds.min() == seeds.max() else f"{seeds.min()}-{seeds.max()}"
         title = (
-            f"Suite {name}: {mine['row'].nunique()} rows on {mine['column'].nunique()} tasks, "
-            f"{many} seed{'s' if seeds.max() > 1 else ''} a cell"
+            f"{load_suite(name).title} ({mine['row'].nunique()} rows on "
+            f"{mine['column'].nunique()} tasks, {many} seed{'s' if seeds.max() > 1 else ''} a cell)"
         )
         grids.append((name, title, mine))
     unplaced = ~scores["run"].isin(filled["run"]) & ~scores["suite"].isin(paper_grids())

@@ -26,7 +26,7 @@ from lwail.io import write_with
 from lwail.rl.nets import mlp
 
 if TYPE_CHECKING:
-    from lwail.fast.icvf import StackedICVF
+    from lwail.fast.stacked_icvf import StackedICVF
 
 ENCODER_KIND = "lwail-icvf-phi"
 
@@ -287,13 +287,13 @@ def train_icvf(
     the log: the batch's loss stats every 1000 steps, and every `log_every` steps what
     `on_log(step, phi)` measures of phi (the encoder check's numbers, `lwail.rl.encoder_check`).
 
-    It runs the stacked ensemble (`lwail.fast.icvf`, equal to `ICVF` here). With `checkpoint`,
-    its whole state (networks, targets, Adam, the sampler's generator, the log) is written there
+    It runs the stacked ensemble (`lwail.fast.stacked_icvf`, equal to `ICVF` here). With
+    `checkpoint`, its whole state (networks, targets, Adam, the sampler's generator, the log) is written there
     every `checkpoint_every` steps, and a call with the same data, config and seed resumes from
     it: the result equals an uninterrupted run's bit for bit. The caller removes it.
     Seeded by `seed` alone, in a forked RNG: training leaves the caller's random state as it was.
     """
-    from lwail.fast.icvf import StackedICVF  # the fast path imports this module
+    from lwail.fast.stacked_icvf import StackedICVF  # the fast path imports this module
 
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)

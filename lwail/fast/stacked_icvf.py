@@ -86,7 +86,8 @@ class StackedICVF(nn.Module):
 
     def phi(self, index: int = 0) -> Phi:
         """Member `index`'s phi as a plain `Phi` (what LWAIL loads), a copy."""
-        phi = Phi(self.obs_dim, self.config.hidden).to(self.members.phi.weights[0].device)
+        with torch.random.fork_rng(devices=[]):  # its init, overwritten below, draws nothing
+            phi = Phi(self.obs_dim, self.config.hidden).to(self.members.phi.weights[0].device)
         layers = [m for m in phi.net if isinstance(m, nn.Linear)]
         with torch.no_grad():
             for linear, (weight, bias) in zip(layers, self.members.phi.member(index), strict=True):
