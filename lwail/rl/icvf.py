@@ -288,9 +288,9 @@ def train_icvf(
     `on_log(step, phi)` measures of phi (the encoder check's numbers, `lwail.rl.encoder_check`).
 
     It runs the stacked ensemble (`lwail.fast.stacked_icvf`, equal to `ICVF` here). With
-    `checkpoint`, its whole state (networks, targets, Adam, the sampler's generator, the log) is written there
-    every `checkpoint_every` steps, and a call with the same data, config and seed resumes from
-    it: the result equals an uninterrupted run's bit for bit. The caller removes it.
+    `checkpoint`, its whole state (networks, targets, Adam, the sampler's generator, the log) is
+    written there every `checkpoint_every` steps, and a call with the same data, config and seed
+    resumes from it: the result equals an uninterrupted run's bit for bit. The caller removes it.
     Seeded by `seed` alone, in a forked RNG: training leaves the caller's random state as it was.
     """
     from lwail.fast.stacked_icvf import StackedICVF  # the fast path imports this module
