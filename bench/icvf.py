@@ -1,7 +1,8 @@
 """ICVF training speed: the stacked ensemble (`lwail.fast.stacked_icvf`, what `lwail icvf train`
 runs) against the reference (`lwail.rl.icvf.ICVF`, the implementation it replaced), in one
 process on one torch thread, on the same batches, in alternating rounds so that a busy machine
-slows both alike. Also what bounds a step: its float32 matmul arithmetic, against this core's matmul rate.
+slows both alike. Also what bounds a step: its float32 matmul arithmetic, against this core's
+matmul rate.
 
     python bench/icvf.py [--rounds 5] [--steps 40] [--out bench/results/icvf.json]
 """
