@@ -79,10 +79,17 @@ def test_an_icvf_is_the_same_on_one_thread_as_on_two(tmp_path: Path) -> None:
     assert one["state_dict"].keys() == two["state_dict"].keys()
     for name, weights in one["state_dict"].items():
         assert weights.numpy().tobytes() == two["state_dict"][name].numpy().tobytes(), name
-    for made in (one["metadata"], two["metadata"]):
-        del made["wall_time_s"]
-        for row in made["log"]:
-            row.pop("wall_time_s", None)
+    # The log's training stats are the same bit for bit; the encoder check's numbers (an SVD, a
+    # Jacobian) are measured with the threads' own reductions: the same to float rounding.
+    logs = one["metadata"].pop("log"), two["metadata"].pop("log")
+    for row_one, row_two in zip(*logs, strict=True):
+        assert row_one.keys() == row_two.keys()
+        for key, value in row_one.items():
+            if key.startswith("icvf/") or key == "step":
+                assert value == row_two[key], key
+            elif key != "wall_time_s":
+                assert value == pytest.approx(row_two[key], rel=1e-4), key
+    del one["metadata"]["wall_time_s"], two["metadata"]["wall_time_s"]
     assert {**one, "state_dict": None} == {**two, "state_dict": None}
 
 
