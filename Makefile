@@ -10,7 +10,7 @@ FIGURES := figure8 figure9
 RESULTS ?= results
 SUITE_ARGS ?=
 
-.PHONY: setup lock demo test lint format bench clean report figures $(TABLES) $(FIGURES)
+.PHONY: setup lock demo test lint format bench clean report tables figures $(TABLES) $(FIGURES)
 
 setup: $(VENV)
 
@@ -88,6 +88,10 @@ figures: $(FIGURES)
 
 report: $(VENV)
 	.venv/bin/lwail report --results $(RESULTS)
+
+# The documents' generated tables (between `<!-- lwail table ... -->` markers), from the runs.
+tables: $(VENV)
+	.venv/bin/lwail report --fill $$(grep -rl '<!-- lwail table ' --include=*.md results bench docs)
 
 clean:
 	rm -rf .venv .cache

@@ -24,6 +24,7 @@ METHODS = (
         train_td3,
         "TD3 on the true reward (Table 10)",
         reward=lambda config, run: EnvReward(),
+        demonstrations=False,
     ),
     Method(
         "td3-sigmoid",
@@ -31,5 +32,6 @@ METHODS = (
         train_td3_sigmoid,
         "TD3 on sigmoid(true reward) (Table 10)",
         reward=lambda config, run: SigmoidEnvReward(),
+        demonstrations=False,
     ),
 )

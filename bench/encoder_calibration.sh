@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The encoder check's calibration (encoders/README.md): `lwail icvf check` on the authors'
+# The encoder check's calibration (lwail/bundled/encoders/README.md): `lwail icvf check` on the authors'
 # released encoders, on the 20k-step encoders this project bundled before (git history), on an
 # untrained phi (an ICVF's init, seed 0), and on the 40k-step HalfCheetah one of
-# results/checks/halfcheetah-icvf-budget/. Outputs: encoders/calibration/TASK-KIND.txt.
+# results/checks/halfcheetah-icvf-budget/. Outputs: lwail/bundled/encoders/calibration/TASK-KIND.txt.
 # Usage: bash bench/encoder_calibration.sh AUTHORS_ICVF_DIR [TASK ...]
 #   AUTHORS_ICVF_DIR holds the authors' icvf_model/*.pt (JackyYang258/LWAIL; not committed here:
 #   their repository states no license). Needs each task's random-v0 and expert-v0 datasets.

@@ -1,5 +1,6 @@
-"""The calibration table of encoders/README.md, from the checks in encoders/calibration/*.txt
-(`bash bench/encoder_calibration.sh`): it replaces the table between the README's markers.
+"""The calibration table of lwail/bundled/encoders/README.md, from the checks in its
+calibration/*.txt (`bash bench/encoder_calibration.sh`): it replaces the table between the README's
+markers.
 
     python bench/encoder_table.py
 """
@@ -9,7 +10,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-README = Path("encoders/README.md")
+README = Path("lwail/bundled/encoders/README.md")
 COLUMNS = (
     "cka_to_init",
     "step_over_raw",
@@ -32,7 +33,7 @@ def row(path: Path) -> str:
 
 
 def main() -> None:
-    paths = sorted(Path("encoders/calibration").glob("*.txt"))
+    paths = sorted(Path("lwail/bundled/encoders/calibration").glob("*.txt"))
     lines = [
         f"| task | encoder | {' | '.join(COLUMNS)} | verdict |",
         "| --- | --- |" + " --- |" * (len(COLUMNS) + 1),

@@ -1,4 +1,5 @@
-"""The provenance the bundled weights carry (`experts/*.pt`, `encoders/*.pt`), as Markdown.
+"""The provenance the bundled weights carry (`lwail/bundled/experts/*.pt`, `.../encoders/*.pt`),
+as Markdown.
 
 Each file holds the metadata its maker wrote (`lwail expert train`, `lwail icvf train`); this
 prints it, so that the READMEs quote the files rather than a hand-typed copy.
@@ -32,8 +33,12 @@ def _cell(value: object) -> str:
 
 
 def main() -> int:
-    experts = sorted((ROOT / "experts").glob("*.pt"))
-    encoders = sorted((ROOT / "encoders").glob("*.pt"))
+    experts = sorted((ROOT / "lwail/bundled/experts").glob("*.pt"))
+    encoders = sorted(
+        p
+        for p in (ROOT / "lwail/bundled/encoders").glob("*.pt")
+        if not p.name.endswith(".checkpoint.pt")
+    )
     print("Experts:\n")
     columns = ["command", "steps", "best_step", "best_return", "best_normalized_score"]
     print("\n".join(table(experts, [*columns, "final_return", "wall_time_s"])))

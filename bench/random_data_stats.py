@@ -8,27 +8,23 @@ episode return, mean +- std over episodes. Reads the local `lwail/<task>/random-
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from lwail.data.random import random_dataset_id
 from lwail.data.store import load_episodes
 from lwail.io import write_text
+from lwail.report.appendix import MEASURED, RANDOM_DATA_STATS, paper_random_data
+from lwail.report.frame import task_column
 from lwail.tasks import get_task
 
-PAPER_TABLE_2 = {
-    "hopper": ("Hopper-random-v2", 999_996, "1.19 +- 1.16"),
-    "halfcheetah": ("HalfCheetah-random-v2", 1_000_000, "0.07 +- 2.90"),
-    "walker2d": ("Walker2d-random-v2", 999_997, "0.01 +- 0.09"),
-    "ant-no-contacts": ("Ant-random-v2 (111-dim Ant-v2)", 999_930, "6.36 +- 10.07"),
-}
+TASKS = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts")
 
 
 def main(tasks: list[str]) -> None:
+    paper = paper_random_data()  # the report's copy of Table 2, by the paper's task column
     lines = [
-        "| task | ours: transitions, episodes | ours: normalized return | paper's dataset | "
-        "its size | its normalized return |",
+        f"| task | {' | '.join(MEASURED)} | paper's dataset | its size | its normalized return |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for name in tasks:
@@ -36,15 +32,16 @@ def main(tasks: list[str]) -> None:
         episodes = load_episodes(random_dataset_id(task), task)
         scores = np.array([task.normalized_score(ep.episode_return) for ep in episodes])
         size = sum(len(ep) for ep in episodes)
-        paper, paper_size, paper_score = PAPER_TABLE_2[name]
+        theirs = paper.loc[task_column(name)]
         lines.append(
             f"| {name} | {size}, {len(episodes)} | {scores.mean():.2f} +- {scores.std():.2f} | "
-            f"{paper} | {paper_size} | {paper_score} |"
+            f"{theirs['dataset']} | {theirs['size']} | "
+            f"{theirs['return_mean']:.2f} +- {theirs['return_std']:.2f} |"
         )
     table = "\n".join(lines) + "\n"
-    write_text(Path("bench/results/random-data-stats.md"), table)
+    write_text(RANDOM_DATA_STATS, table)
     print(table, end="")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or list(PAPER_TABLE_2))
+    main(sys.argv[1:] or list(TASKS))

@@ -25,6 +25,7 @@ import torch
 
 from lwail.config import LWAILConfig
 from lwail.data.demonstrations import demonstrations_for
+from lwail.envs.maze2d import layout_of_env
 from lwail.fast.loop import train_off_policy
 from lwail.fast.scoring import CachedRewards
 from lwail.methods import Method
@@ -52,6 +53,7 @@ def wasserstein_reward(config: Any, task: Task, learning_starts: int) -> Wassers
         learning_starts=learning_starts,
         device=config.device,
         generator=torch.Generator(device=config.device).manual_seed(config.seed + 1),
+        maze=layout_of_env(task.env_id),  # a maze2d task's: its run saves the heat map
     )
 
 

@@ -17,9 +17,20 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from lwail.errors import RunFailed, UserError
+from lwail.errors import RunFailed, UserError, no_space
 from lwail.experiments import catalog
-from lwail.parsing import device, parse_set, positive_int, resolve_device, seed, seed_range
+from lwail.parsing import (
+    budget,
+    device,
+    parse_set,
+    path_name,
+    path_text,
+    positive_int,
+    resolve_device,
+    seed,
+    seed_range,
+    threads,
+)
 
 
 class HelpFormatter(argparse.HelpFormatter):
@@ -163,6 +174,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     for field, option in (("encoder", "--encoder"), ("encoder_check", "--allow-untrained-encoder")):
         if field in fields and field not in known:
             raise UserError(f"method {method.name} takes no {option}")
+    for field in ("expert_dataset", "num_trajectories", "subsample"):
+        if field in fields and not method.demonstrations:
+            raise UserError(
+                f"method {method.name} learns from the true reward, not from expert data: it "
+                f"takes no {TRAIN_OPTIONS[field]}"
+            )
     config = method.config(args.scale, **fields)
     config = method.config(args.scale, **fields, **set_overrides(args.set, config, TRAIN_OPTIONS))
     apply_threads(args)
@@ -189,6 +206,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_expert_train(args: argparse.Namespace) -> int:
     from lwail.data.expert_training import train_expert
     from lwail.experiments.registry import get_method
+    from lwail.io import check_writable_file, check_writable_folder
     from lwail.paths import cache_dir
     from lwail.runs import default_run_dir
     from lwail.tasks import get_task
@@ -210,6 +228,8 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
         raise UserError(f"--out must end in .pt (a weights-only policy file), got {out}")
     command = "lwail " + " ".join(sys.argv[1:])
     run_dir = default_run_dir(config.scale, "expert-td3", config.task, config.seed)
+    check_writable_file(out, "policy file (--out)")  # before the budget is trained, not after
+    check_writable_folder(run_dir, "run folder")
     with tracked(args):
         train_expert(config, run_dir, out, command)
     print(f"expert policy saved: {out} (run: {run_dir})")
@@ -217,7 +237,9 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
 
 
 def cmd_icvf_train(args: argparse.Namespace) -> int:
-    from lwail.config import SCALES, LWAILConfig, scaled
+    from lwail.config import SCALES, LWAILConfig, check_icvf_dataset, scaled
+    from lwail.io import check_writable_file
+    from lwail.memory import check_fits, icvf_parts
     from lwail.rl.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.tasks import get_task
 
@@ -229,6 +251,9 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
         "random_dataset_size", config.random_dataset_size
     )
     out = Path(args.out) if args.out else icvf_cache_path(task, steps, size, config.icvf)
+    check_icvf_dataset(size, config.icvf, "--dataset-size")
+    check_fits(f"ICVF on {size} random transitions", icvf_parts(task, size), device)
+    check_writable_file(out, "encoder file (--out)")
     if out.exists() and not args.force:
         raise UserError(f"{out} exists; pass --force to retrain or --out elsewhere")
     apply_threads(args)
@@ -247,12 +272,14 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
 
 
 def cmd_icvf_check(args: argparse.Namespace) -> int:
-    from lwail.io import write_json
+    from lwail.io import check_writable_file, write_json
     from lwail.rl.encoders import check_encoder, check_path
     from lwail.tasks import get_task
 
     task = get_task(args.task)
     path = Path(args.encoder)
+    if args.write:
+        check_writable_file(check_path(path), "check record (--no-write skips it)")
     apply_threads(args)
     record = check_encoder(path, task, args.dataset_size)
     print(check_table(record))
@@ -304,7 +331,7 @@ def add_budget_options(parser: argparse.ArgumentParser) -> None:
         "smoke (seconds, for tests)",
     )
     parser.add_argument(
-        "--steps", type=positive_int, help="steps, overriding the scale's (default: the scale's)"
+        "--steps", type=budget, help="steps, overriding the scale's (default: the scale's)"
     )
     parser.add_argument(
         "--device",
@@ -325,7 +352,7 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--threads",
-        type=positive_int,
+        type=threads,
         default=1,
         help="torch CPU threads (default 1, as RL Zoo runs: a second thread buys little for "
         "256-wide MLPs and costs a second job its core)",
@@ -388,9 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--scale", choices=catalog.SCALES, help="the runs' budgets (default demo)")
     demo.add_argument("--seeds", type=seed_range, help="e.g. 0-1 (default 0-1)")
-    demo.add_argument("--expert", type=Path, help="TD3 actor .pt (default experts/hopper-td3.pt)")
-    demo.add_argument("--results", type=Path, help="run folders and report (default results/demo)")
-    demo.add_argument("--home", type=Path, help="the demo's data home (default .cache/demo)")
+    demo.add_argument(
+        "--expert", type=path_name, help="TD3 actor .pt (default: the bundled hopper-td3.pt)"
+    )
+    demo.add_argument(
+        "--results", type=path_name, help="run folders and report (default results/demo)"
+    )
+    demo.add_argument("--home", type=path_name, help="the demo's data home (default .cache/demo)")
     demo.add_argument(
         "--executor",
         default="ray",
@@ -416,7 +447,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="several seeds in one process, TD3 updates stacked (e.g. 0-4; TD3-based methods); "
         "--out DIR then holds DIR/seedN (default: --seed's one)",
     )
-    train.add_argument("--out", help="the run folder (default results/SCALE/METHOD/TASK/seedN)")
+    train.add_argument(
+        "--out", type=path_text, help="the run folder (default results/SCALE/METHOD/TASK/seedN)"
+    )
     train.add_argument(
         "--encoder",
         type=encoder,
@@ -457,7 +490,9 @@ def build_parser() -> argparse.ArgumentParser:
     expert_train = expert.add_parser("train", help="train a TD3 expert on the true reward")
     expert_train.add_argument("task", metavar="TASK", choices=task_names, help=f"one of: {tasks}")
     add_budget_options(expert_train)
-    expert_train.add_argument("--out", help="policy file (default .cache/experts/TASK-td3.pt)")
+    expert_train.add_argument(
+        "--out", type=path_text, help="policy file (default .cache/experts/TASK-td3.pt)"
+    )
     add_common(expert_train)
     expert_train.set_defaults(func=cmd_expert_train)
 
@@ -469,21 +504,23 @@ def build_parser() -> argparse.ArgumentParser:
     add_budget_options(icvf_train)
     icvf_train.add_argument(
         "--dataset-size",
-        type=positive_int,
+        type=budget,
         help="random transitions it trains on (default: the scale's, 1M at paper)",
     )
-    icvf_train.add_argument("--out", help="where to save phi (default: the cache `auto` reads)")
+    icvf_train.add_argument(
+        "--out", type=path_text, help="where to save phi (default: the cache `auto` reads)"
+    )
     icvf_train.add_argument("--force", action="store_true", help="replace an existing phi file")
     icvf_train.add_argument(
         "--checkpoint-every",
-        type=positive_int,
+        type=budget,
         default=5000,
         help="steps between checkpoints beside --out, from which the same command resumes "
         "(default 5000)",
     )
     icvf_train.add_argument(
         "--threads",
-        type=positive_int,
+        type=threads,
         default=1,
         help="torch CPU threads (default 1: a step's matmuls gain little from a second core, "
         "which a second encoder uses better)",
@@ -492,11 +529,13 @@ def build_parser() -> argparse.ArgumentParser:
     icvf_check = icvf.add_parser(
         "check", help="tell a trained ICVF embedding from an untrained one (exit 1 if untrained)"
     )
-    icvf_check.add_argument("encoder", help="a saved phi: ours or the authors' state dict")
+    icvf_check.add_argument(
+        "encoder", type=path_text, help="a saved phi: ours or the authors' state dict"
+    )
     icvf_check.add_argument("--task", required=True, help=f"one of: {tasks}")
     icvf_check.add_argument(
         "--dataset-size",
-        type=positive_int,
+        type=budget,
         default=1_000_000,
         help="the random dataset it measures on, `lwail data random TASK --size N` (default 1M)",
     )
@@ -506,7 +545,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_false",
         help="print only (default: also write <encoder>.check.json beside it)",
     )
-    icvf_check.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
+    icvf_check.add_argument("--threads", type=threads, default=1, help="torch CPU threads")
     icvf_check.set_defaults(func=cmd_icvf_check)
 
     from lwail.data.data_cli import register as register_data
@@ -541,6 +580,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         close_all()
         print(f"lwail: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # a full disk, whichever command found it
+        full = no_space(exc)
+        if full is None:
+            raise
+        from lwail.progress import close_all
+
+        close_all()
+        print(f"lwail: error: {full}; free some space and run it again", file=sys.stderr)
         return 1
 
 

@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from lwail.errors import UserError, choose
-from lwail.parsing import DEVICE
+from lwail.memory import check_run
+from lwail.parsing import DEVICE, MAX_BUDGET, MAX_SEED
 from lwail.rl.contrastive import CURLConfig, PWDICEConfig
 from lwail.rl.critic import InputForm
 from lwail.rl.icvf import ICVFConfig
@@ -217,11 +218,6 @@ def has_field(config: Any, key: str) -> bool:
     return True
 
 
-MAX_BUDGET = 10**9
-"""The largest step or dataset budget a config may ask for, 1000 times the paper's 1M env steps:
-a mistyped 10^20 is refused before anything is written, not found at the first evaluation."""
-
-
 @dataclass(frozen=True)
 class Bound:
     """The values a numeric config field may take: finite numbers from `low` to `high`, each
@@ -263,13 +259,19 @@ PROBABILITY = Bound(0, 1)
 BUDGET = Bound(1, MAX_BUDGET)
 
 FIELD_BOUNDS: dict[str, Bound] = {
-    **dict.fromkeys(("total_steps", "icvf_steps", "random_dataset_size"), BUDGET),
+    # a buffer past the largest budget is never filled: a mistyped size is refused, not capped
+    **dict.fromkeys(
+        ("total_steps", "icvf_steps", "random_dataset_size", "buffer_size",
+         "gen_replay_buffer_capacity"),
+        BUDGET,
+    ),
+    "seed": Bound(0, MAX_SEED),
     # sizes, counts, schedules (a tuple field's bound holds for each of its entries)
     **dict.fromkeys(
         (
             "eval_every", "eval_episodes", "subsample", "num_trajectories", "trajectory_pool",
-            "learning_starts", "critic_starts", "batch_size", "demo_batch_size", "buffer_size",
-            "gen_replay_buffer_capacity", "policy_delay", "update_every", "steps",
+            "learning_starts", "critic_starts", "batch_size", "demo_batch_size",
+            "policy_delay", "update_every", "steps",
             "warmup_steps", "n_disc_updates_per_round", "n_epochs", "n_batches", "epochs",
             "n_envs", "rollout_steps", "log_every", "ensemble", "dim", "hidden", "net_arch",
         ),
@@ -277,7 +279,7 @@ FIELD_BOUNDS: dict[str, Bound] = {
     ),
     **dict.fromkeys(
         (
-            "seed", "start_steps", "pretrain_steps", "update_steps", "warmup_rollouts",
+            "start_steps", "pretrain_steps", "update_steps", "warmup_rollouts",
             "freeze_obs_norm_after",
         ),
         NON_NEGATIVE,
@@ -337,8 +339,19 @@ def check_bounds(config: Any) -> None:
                 raise UserError(f"{key} must be {bound.describe(integer)}, got {value!r}")
 
 
+def check_icvf_dataset(size: int, icvf: ICVFConfig, what: str) -> None:
+    """Refuse a random dataset smaller than one ICVF batch: a phi trained on fewer transitions
+    than it samples at each step learns those few states, not the task's."""
+    if size < icvf.batch_size:
+        raise UserError(
+            f"{what} {size} is smaller than one ICVF batch ({icvf.batch_size} transitions); "
+            f"give at least {icvf.batch_size}"
+        )
+
+
 def validate(config: RunConfig) -> None:
-    """Refuse budgets and options that cannot run, with the reason."""
+    """Refuse budgets and options that cannot run, or that this machine cannot hold
+    (`lwail.memory`), with the reason."""
     check_bounds(config)
     if not DEVICE.fullmatch(config.device):
         raise UserError(f"unknown device {config.device!r}; valid: cpu, cuda, cuda:N")
@@ -353,6 +366,9 @@ def validate(config: RunConfig) -> None:
         and not Path(config.encoder).is_file()
     ):
         raise UserError(f"encoder file {config.encoder} does not exist (or use auto, none)")
+    if isinstance(config, EncoderConfig) and config.encoder == "auto":
+        check_icvf_dataset(config.random_dataset_size, config.icvf, "random_dataset_size")
+    check_run(config)
 
 
 def to_dict(config: Any) -> dict[str, Any]:

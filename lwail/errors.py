@@ -1,5 +1,7 @@
 """The exceptions the CLI turns into a single clear line and a non-zero exit."""
 
+import errno
+
 
 class UserError(Exception):
     """Bad input from the user: an unknown name, a bad value, an unreadable file.
@@ -26,3 +28,14 @@ def first_line(exc: BaseException) -> str:
     lines = str(exc).strip().splitlines()
     sentence = lines[0].split(". ")[0].rstrip(".") if lines else ""
     return f"{type(exc).__name__}: {sentence}".rstrip(": ")
+
+
+NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
+
+
+def no_space(exc: BaseException) -> str | None:
+    """'no space left on device writing PATH' for a write that found the disk full (or the quota
+    spent), else None: the one line any command ends in then."""
+    if not isinstance(exc, OSError) or exc.errno not in NO_SPACE:
+        return None
+    return "no space left on device" + (f" writing {exc.filename}" if exc.filename else "")

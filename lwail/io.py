@@ -66,16 +66,51 @@ def write_with(path: str | os.PathLike[str], writer: Callable[[Path], None]) -> 
 
 def check_writable_folder(path: str | os.PathLike[str], what: str) -> None:
     """Refuse, with a UserError naming `what`, a folder that cannot be made or written to: a
-    file in its place or above it, or a parent this process cannot write in. Tried with a
-    temporary file, the one test that root's permissions and read-only mounts answer truly."""
-    path = Path(path)
-    existing = path
-    while not existing.exists() and existing != existing.parent:
+    file in its place or above it, a parent this process cannot write in, a name the
+    filesystem cannot hold (`check_names`)."""
+    _check_writable(Path(path), what, folder=True)
+
+
+def check_writable_file(path: str | os.PathLike[str], what: str) -> None:
+    """Refuse, as `check_writable_folder` does, a file that cannot be written: also a folder in
+    its place."""
+    _check_writable(Path(path), what, folder=False)
+
+
+def _check_writable(path: Path, what: str, folder: bool) -> None:
+    """Refuse `path` (a folder, or a file in one) unless it can be made and written. Tried with
+    a temporary file, the one test that root's permissions and read-only mounts answer truly."""
+    existing = path if folder else path.parent
+    # os.path.exists, not Path.exists: a name too long to stat counts as absent, not an error
+    while not os.path.exists(existing) and existing != existing.parent:
         existing = existing.parent
+    check_names(path, existing, what)
     if not existing.is_dir():
         raise UserError(f"{what} {path}: {existing} is a file, not a folder")
+    if not folder and path.is_dir():
+        raise UserError(f"{what} {path} is a folder; name a file")
     try:
         with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as exc:
         raise UserError(f"{what} {path}: cannot write in {existing} ({exc.strerror})") from None
+
+
+def check_names(path: Path, existing: Path, what: str) -> None:
+    """Refuse a path the filesystem of `existing` (its deepest existing folder) cannot hold: a
+    name longer than its NAME_MAX bytes, or a whole path longer than its PATH_MAX."""
+    name_max = os.pathconf(existing, "PC_NAME_MAX")
+    for name in path.parts:
+        size = len(os.fsencode(name))
+        if size > name_max:
+            raise UserError(
+                f"{what}: the name {name[:24]}... is {size} bytes long; this filesystem holds "
+                f"names of up to {name_max}"
+            )
+    path_max = os.pathconf(existing, "PC_PATH_MAX")
+    size = len(os.fsencode(path.absolute()))
+    if size >= path_max:  # PATH_MAX counts the terminating NUL
+        raise UserError(
+            f"{what}: the path {str(path)[:24]}... is {size} bytes long; this filesystem holds "
+            f"paths of up to {path_max - 1}"
+        )

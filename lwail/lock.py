@@ -14,7 +14,7 @@ import platform
 import time
 from pathlib import Path
 
-from lwail.errors import UserError
+from lwail.errors import UserError, no_space
 
 LOCK_FILE = ".lock"
 TRIES = 5
@@ -66,7 +66,14 @@ class FolderLock:
         """Take the lock and write our pid and host into the file, or raise a UserError that
         names the holder. The folder must exist."""
         for _ in range(TRIES):
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:  # a folder or an unwritable file where the lock goes
+                if no_space(exc) is not None:
+                    raise
+                raise UserError(
+                    f"{self.path} cannot be opened as a lock file ({exc.strerror}); remove it"
+                ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:

@@ -8,7 +8,6 @@ that defines methods lists them in its `METHODS`; `lwail.experiments.registry` g
 from __future__ import annotations
 
 import contextlib
-import errno
 import gc
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -19,8 +18,9 @@ from typing import Any
 import torch
 
 from lwail.config import EncoderConfig, RunConfig, scaled, to_dict, validate, with_overrides
-from lwail.errors import RunFailed, UserError
+from lwail.errors import RunFailed, UserError, no_space
 from lwail.io import check_writable_folder, write_text
+from lwail.memory import check_run
 from lwail.runs import Run, TrainingDiverged, default_run_dir
 
 TrainFn = Callable[[Any, Run, bool], None]
@@ -39,6 +39,9 @@ class Method:
     reward: RewardFn | None = None
     """For methods that are TD3 on a reward source: builds it. Such a method can train several
     seeds in one process (`run_method_seeds`, `lwail train --seeds`)."""
+    demonstrations: bool = True
+    """Whether it learns from expert data; one that does not (TD3 on the true reward) refuses
+    the options that choose it (`--expert-dataset`, `--trajectories`, `--subsample`)."""
 
     def config(self, scale: str = "paper", **fields: Any) -> Any:
         """The method's config at `scale`, then `fields` (dotted keys reach nested configs)."""
@@ -131,6 +134,7 @@ def run_method_seeds(
         )
     for config in configs:
         validate(config)
+    check_run(configs[0], seeds=len(configs))  # the seeds share this process's memory
     outs = outs or [default_run_dir(c.scale, method.name, c.task, c.seed) for c in configs]
     for out in outs:
         check_writable_folder(out, "run folder")
@@ -172,10 +176,8 @@ def stop_reason(exc: BaseException) -> str | None:
     (a bug, whose traceback stays on the console)."""
     if isinstance(exc, TrainingDiverged):
         return f"run diverged {exc}"
-    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
-        where = f" writing {exc.filename}" if exc.filename else ""
-        return f"run failed: no space left on device{where}"
-    return None
+    full = no_space(exc)
+    return None if full is None else f"run failed: {full}"
 
 
 def stop(runs: Sequence[Run], exc: BaseException, reason: str) -> RunFailed:

@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+import os
 import re
 import types
 import typing
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 from lwail.errors import UserError
@@ -18,21 +21,38 @@ from lwail.errors import UserError
 _SEED_PART = re.compile(r"^(\d+)(?:-(\d+))?$")
 DEVICE = re.compile(r"cpu|cuda(:\d+)?")
 """The devices a config may name (whole): cpu, cuda (torch's current GPU) or cuda:N."""
+MAX_BUDGET = 10**9
+"""The largest step or dataset budget a command or config may ask for, 1000 times the paper's 1M
+env steps: a mistyped 10^20 is refused before anything is written, not found at the first
+evaluation (or by an integer overflow)."""
+MAX_SEED = 2**31 - 1
+"""The largest seed: NumPy's legacy generator (SB3's `set_random_seed`) takes seeds below 2^32,
+and the runs seed more generators at offsets from it (the evaluation env's seed + 100)."""
+MAX_SEEDS = 1000
+"""The most seeds a range may hold: each is a run (a process's stacked TD3 learner, or a
+suite's trials per row and task), and a mistyped 0-100000000 must not build a list first."""
 
 
 def bounded(
-    cast: type[int] | type[float], minimum: float, strict: bool, what: str
+    cast: type[int] | type[float],
+    minimum: float,
+    strict: bool,
+    what: str,
+    maximum: float = math.inf,
 ) -> Callable[[str], Any]:
-    """An argparse `type`: `cast(text)`, refused unless above `minimum` (or at it, when not
-    `strict`), with "expected <what>, got <text>"."""
+    """An argparse `type`: `cast(text)`, refused unless finite, above `minimum` (or at it, when
+    not `strict`) and at most `maximum`, with "expected <what>, got <text>"."""
 
     def parse(text: str) -> Any:
         try:
             value = cast(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if value < minimum or (strict and value == minimum):
+        not_finite = isinstance(value, float) and not math.isfinite(value)  # nan passes `<`
+        if not_finite or value < minimum or (strict and value == minimum):
             raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
+        if value > maximum:
+            raise argparse.ArgumentTypeError(f"expected {what} up to {maximum}, got {value}")
         return value
 
     return parse
@@ -40,15 +60,53 @@ def bounded(
 
 positive_int = bounded(int, 0, True, "a positive integer")
 non_negative_int = bounded(int, 0, False, "an integer >= 0")
-positive_number = bounded(float, 0, True, "a number > 0")
-non_negative_number = bounded(float, 0, False, "a number >= 0")
-seed = bounded(int, 0, False, "a seed >= 0")
+positive_number = bounded(float, 0, True, "a finite number > 0")
+non_negative_number = bounded(float, 0, False, "a finite number >= 0")
+budget = bounded(int, 0, True, "a positive integer", maximum=MAX_BUDGET)
+seed = bounded(int, 0, False, "a seed >= 0", maximum=MAX_SEED)
+
+
+def machine_cpus() -> int:
+    """The CPUs this process may run on (its affinity, which a container or `taskset` sets)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def threads(text: str) -> int:
+    """An argparse type: a torch thread count, from 1 to this machine's CPUs (more threads than
+    CPUs only share them, and torch's pool fails outright at some hundred thousand)."""
+    count, cpus = positive_int(text), machine_cpus()
+    if count > cpus:
+        raise argparse.ArgumentTypeError(
+            f"expected at most this machine's {cpus} CPUs, got {count}"
+        )
+    return count
+
+
+def path_text(text: str) -> str:
+    """An argparse type for a path: not empty (which would name the working directory) and
+    UTF-8 (runs record their paths in JSON; a name of undecodable bytes cannot be written)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a path, got an empty one")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        shown = text.encode("utf-8", "surrogateescape")
+        raise argparse.ArgumentTypeError(
+            f"expected a path of UTF-8 text, got {shown!r} (rename it)"
+        ) from None
+    return text
+
+
+def path_name(text: str) -> Path:
+    """`path_text` as a Path."""
+    return Path(path_text(text))
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
     """'0-4' -> (0, 1, 2, 3, 4); '0,2,5' -> (0, 2, 5); '3' -> (3,); parts combine ('0-2,7').
-    Seeds come out sorted, without repeats; anything else is a UserError saying why."""
-    seeds: set[int] = set()
+    Seeds come out sorted, without repeats, at most MAX_SEEDS of them, each at most MAX_SEED;
+    anything else is a UserError saying why."""
+    ranges = []
     for part in str(text).replace(" ", "").split(","):
         match = _SEED_PART.match(part)
         if not match:
@@ -59,8 +117,16 @@ def parse_seeds(text: str) -> tuple[int, ...]:
         first, last = int(match[1]), int(match[2] if match[2] is not None else match[1])
         if last < first:
             raise UserError(f"bad seed range {text!r}: {part} runs backwards")
-        seeds.update(range(first, last + 1))
-    return tuple(sorted(seeds))
+        if last > MAX_SEED:
+            raise UserError(f"bad seed range {text!r}: seeds go up to {MAX_SEED}, got {last}")
+        ranges.append((first, last))
+    # counted before any list is built: a range's length is known from its ends
+    count = sum(last - first + 1 for first, last in ranges)
+    if count > MAX_SEEDS:
+        raise UserError(
+            f"bad seed range {text!r}: {count} seeds, each a run; at most {MAX_SEEDS} at once"
+        )
+    return tuple(sorted({s for first, last in ranges for s in range(first, last + 1)}))
 
 
 def seed_range(text: str) -> tuple[int, ...]:

@@ -53,7 +53,7 @@ if TYPE_CHECKING:
 from lwail.errors import UserError
 from lwail.io import write_json, write_text
 from lwail.lock import FolderLock, holder
-from lwail.paths import PROJECT_ROOT
+from lwail.paths import PACKAGE_DIR
 
 
 class TrainingDiverged(RuntimeError):
@@ -76,20 +76,25 @@ def check_finite(info: Mapping[str, float], step: int, where: str) -> None:
             raise TrainingDiverged(step, f"{key} is {value} ({where})")
 
 
-def _git(*args: str) -> str:
-    out = subprocess.run(
-        ["git", *args], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=5
-    )
-    return out.stdout.strip()
+def source_git(*args: str) -> str:
+    """`git ARGS` in the clone the package runs from; '' for an installed wheel (whose folder
+    may sit inside some other repository) or where git fails."""
+    checkout = PACKAGE_DIR.parent
+    if not (checkout / ".git").exists():
+        return ""
+    try:
+        done = subprocess.run(
+            ["git", *args], cwd=checkout, capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return done.stdout.strip()
 
 
 def git_commit() -> str:
     """The project's short commit, '-dirty' if tracked files changed; 'unknown' outside git."""
-    try:
-        commit = _git("rev-parse", "--short", "HEAD")
-        dirty = _git("status", "--porcelain", "--untracked-files=no")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    commit = source_git("rev-parse", "--short", "HEAD")
+    dirty = source_git("status", "--porcelain", "--untracked-files=no")
     return (commit or "unknown") + ("-dirty" if dirty else "")
 
 
@@ -152,7 +157,7 @@ def cpu_simd() -> str:
 
 
 def default_run_dir(scale: str, method: str, task: str, seed: int) -> Path:
-    return PROJECT_ROOT / "results" / scale / method / task / f"seed{seed}"
+    return Path("results") / scale / method / task / f"seed{seed}"
 
 
 def _csv(rows: list[dict[str, Any]]) -> str:

@@ -61,7 +61,7 @@ class Task:
     """The Minari dataset holding this task's expert data, downloaded where the network allows."""
     paper_icvf_steps: int
     """ICVF gradient steps of this task's encoder at paper and quick scale: ICVF_STEPS for every
-    task (docs/algorithm.md, "ICVF budget")."""
+    task (docs/decisions/icvf-budget.md)."""
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     kwargs_factory: Callable[[], dict[str, Any]] | None = None
     """Keyword arguments computed on first use (a generated MuJoCo xml file, say)."""

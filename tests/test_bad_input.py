@@ -75,13 +75,13 @@ def unwritable(files: Path) -> str:
 
 
 BAD_INPUT = [
-    (["train", "td3", "--steps", str(10**20)], "total_steps must be an integer in [1, 1000000000]"),
+    (["train", "td3", "--steps", str(10**20)], "expected a positive integer up to 1000000000"),
     (
         ["train", "lwail", "--encoder", "none", "--subsample", "100000"],
         "subsample 100000 is longer than a ",
     ),
     (["train", "td3", "--set", "td3.batch_size=0"], "td3.batch_size must be a positive integer"),
-    (["train", "td3", "--set", "td3.buffer_size=0"], "td3.buffer_size must be a positive integer"),
+    (["train", "td3", "--set", "td3.buffer_size=0"], "td3.buffer_size must be an integer in [1, "),
     (["train", "td3", "--set", "td3.policy_delay=0"], "td3.policy_delay must be a positive"),
     (["train", "td3", "--set", "td3.actor_lr=-1e-3"], "td3.actor_lr must be a finite number > 0"),
     (["train", "td3", "--set", "td3.critic_lr=nan"], "td3.critic_lr must be a finite number > 0"),

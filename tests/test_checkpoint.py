@@ -37,12 +37,13 @@ from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env
 from lwail.experiments.registry import get_method
 from lwail.lock import FolderLock
 from lwail.methods import Method, run_method
-from lwail.paths import PROJECT_ROOT
 from lwail.report.frame import load_results, skipped
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.rewards import EnvReward
 from lwail.runs import CHECKPOINT, Run, read_status, run_state
 from lwail.tasks import get_task
+
+REPO = Path(__file__).resolve().parents[1]
 
 SMALL = {
     "td3.batch_size": 64,
@@ -145,7 +146,7 @@ def start_cli(args: list[str], log: Path) -> subprocess.Popen:
     with open(log, "w") as handle:
         return subprocess.Popen(
             [sys.executable, "-m", "lwail.cli", *args],
-            cwd=PROJECT_ROOT,
+            cwd=REPO,
             env={**os.environ, "OMP_NUM_THREADS": "1"},
             stdout=handle,
             stderr=subprocess.STDOUT,

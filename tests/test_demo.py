@@ -20,7 +20,7 @@ from lwail.experiments.demo import (
 )
 from lwail.experiments.suites import load_suite
 from lwail.io import write_json, write_text
-from lwail.paths import PROJECT_ROOT, data_home
+from lwail.paths import data_home
 from lwail.report.build import build_report
 from lwail.report.cells import with_settings
 from lwail.report.context import after_budget, longer_runs
@@ -30,7 +30,9 @@ from lwail.rl.encoders import train_task_encoder
 from lwail.runs import machine
 from lwail.tasks import get_task
 
-REFERENCE = PROJECT_ROOT / "results" / "demo-reference"
+REPO = Path(__file__).resolve().parents[1]
+
+REFERENCE = REPO / "results" / "demo-reference"
 SAME_KERNELS = ("cpu", "cpu_simd", "torch", "libraries")
 """What decides a run's last bits besides the code: the CPU model's float kernels, the versions."""
 

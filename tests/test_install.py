@@ -7,20 +7,22 @@ from __future__ import annotations
 import subprocess
 import sys
 import tomllib
+from pathlib import Path
 
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 from baselines.imitation_optional import IMITATION_METHODS, INSTALL_IMITATION
 from lwail.experiments.registry import all_methods
-from lwail.paths import PROJECT_ROOT
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_the_lock_pins_every_declared_dependency_within_its_range():
-    project = tomllib.loads((PROJECT_ROOT / "pyproject.toml").read_text())["project"]
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
     declared = [*project["dependencies"], *project["optional-dependencies"]["dev"]]
     pinned = {}
-    for line in (PROJECT_ROOT / "requirements.lock").read_text().splitlines():
+    for line in (REPO / "requirements.lock").read_text().splitlines():
         if "==" in line and not line.lstrip().startswith("#"):
             name, version = line.split("==")
             pinned[canonicalize_name(name)] = version.strip()
@@ -45,7 +47,7 @@ def test_without_imitation_its_methods_are_listed_and_say_how_to_install_it(tmp_
     out = tmp_path / "run"
     done = subprocess.run(
         [sys.executable, "-c", WITHOUT_IMITATION, str(out)],
-        cwd=PROJECT_ROOT,
+        cwd=REPO,
         capture_output=True,
         text=True,
         timeout=300,

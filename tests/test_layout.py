@@ -4,12 +4,13 @@ none a letter away from another."""
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
-from lwail.paths import PROJECT_ROOT
+REPO = Path(__file__).resolve().parents[1]
 
 
 def module_names() -> list[str]:
-    files = [*(PROJECT_ROOT / "lwail").rglob("*.py"), *(PROJECT_ROOT / "baselines").glob("*.py")]
+    files = [*(REPO / "lwail").rglob("*.py"), *(REPO / "baselines").glob("*.py")]
     return [f.stem for f in files if f.stem not in {"__init__", "__main__"}]
 
 

@@ -6,15 +6,17 @@ from __future__ import annotations
 
 import os
 import subprocess
+from pathlib import Path
 
 import pytest
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 from packaging.version import Version
 
-from lwail.paths import PROJECT_ROOT
+REPO = Path(__file__).resolve().parents[1]
 
-LOCK = PROJECT_ROOT / "requirements.lock"
+
+LOCK = REPO / "requirements.lock"
 PYTORCH_INDEX = "https://download.pytorch.org/whl/"
 
 
@@ -49,7 +51,7 @@ def test_setup_installs_torchs_build_from_pytorchs_index_before_the_lock(build):
     env = {key: value for key, value in os.environ.items() if key != "TORCH_INDEX"}
     dry_run = subprocess.run(
         ["make", "-n", "-B", "setup", f"TORCH={build}"],
-        cwd=PROJECT_ROOT,
+        cwd=REPO,
         env=env,
         capture_output=True,
         text=True,

@@ -65,6 +65,7 @@ def test_smoke_run_writes_its_curve_config_and_status(first_run):
     assert config["config"]["expert_score"] == pytest.approx(expert)  # the run's ceiling
     critic_state = torch.load(out / "critic.pt", weights_only=True)
     assert set(critic_state) == {f"net.{i}.{p}" for i in (0, 2, 4) for p in ("weight", "bias")}
+    assert not (out / "heatmap.npz").exists()  # a maze2d run's alone
     train = pd.read_csv(out / "train.csv")
     assert "critic/loss" in train.columns and "td3/critic_loss" in train.columns
     assert train["critic/updates"].max() == 3  # pretraining at 500, updates at 1000 and 1500

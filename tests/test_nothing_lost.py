@@ -22,9 +22,10 @@ import lwail.fast.loop
 from lwail.data.store import make_episode, save_dataset
 from lwail.errors import UserError
 from lwail.experiments.checkpoint import load_checkpoint, save_checkpoint
-from lwail.paths import PROJECT_ROOT
 from lwail.runs import CHECKPOINT, Run, read_status
 from lwail.tasks import get_task
+
+REPO = Path(__file__).resolve().parents[1]
 
 HOPPER = get_task("hopper")
 
@@ -116,7 +117,7 @@ def test_a_run_completed_after_a_second_run_was_made_is_not_wiped_by_it(tmp_path
 def start_cli(args: list[str]) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "lwail.cli", *args],
-        cwd=PROJECT_ROOT,
+        cwd=REPO,
         env={**os.environ, "OMP_NUM_THREADS": "1"},
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

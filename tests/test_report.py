@@ -28,7 +28,15 @@ from lwail.report.frame import COLUMNS, FINAL_EVALS, final_scores, load_results,
 from lwail.report.paper import AVERAGE, paper_tables
 from lwail.report.provenance import runs_grid
 from lwail.report.stats import aggregate, iqm_interval
-from lwail.report.tables import Budget, Cell, cell_lines, iqm_grid, paper_spec, table_cells
+from lwail.report.tables import (
+    Budget,
+    Cell,
+    cell_lines,
+    has_iqm,
+    iqm_grid,
+    paper_spec,
+    table_cells,
+)
 
 EVALUATIONS = 5
 """A fixture run's evaluations, evenly spread from step 0 to its budget (a curve that stops
@@ -347,10 +355,15 @@ def test_table_cells_and_iqm_rows(results: Path) -> None:
     assert hopper.paper_mean == pytest.approx(110.52)
     assert cells["LWAIL", "walker2d"].n == 0 and math.isnan(cells["LWAIL", AVERAGE].mean)
     grid = {row[0][0]: row for row in iqm_grid(runs, spec).rows}
-    # LWAIL: hopper has 3 seeds, halfcheetah 1; each task weighs the same, so the aggregate is
-    # over seed 0 of each (100 and 80): a mean of 2 runs, and no interval
-    assert grid["LWAIL"][1:] == [["90.00 (mean)"], ["n/a"], ["2"], ["2"]]
-    assert grid["No Embedding"][1:] == [["50.00 (mean)"], ["n/a"], ["1"], ["1"]]
+    # LWAIL: hopper has 3 seeds, halfcheetah 1: below 3 seeds on a task no aggregate is given
+    # (a mean over seed 0 of each task would rank rows by one run a task)
+    assert grid["LWAIL"][1:] == [["n/a: 1 seed a task"], ["n/a"], ["2"], ["4"]]
+    assert grid["No Embedding"][1:] == [["n/a: 1 seed a task"], ["n/a"], ["1"], ["1"]]
+    assert not has_iqm(runs, spec)
+    three = runs[runs["column"] == "hopper"]  # LWAIL's 3 hopper seeds alone: a mean of 3
+    lwail = {row[0][0]: row for row in iqm_grid(three, spec).rows}["LWAIL"]
+    assert lwail[1] == ["110.00 (mean)"] and lwail[2][0].startswith("[")
+    assert lwail[3:] == [["1"], ["3"]] and has_iqm(three, spec)
 
 
 # Verdicts
@@ -419,6 +432,52 @@ def test_figures_and_heatmap_are_drawn(report: Path) -> None:
     assert "The expert path is not drawn" in text  # its dataset is not on this machine
 
 
+def test_tables_2_and_3_are_set_beside_ours(results: Path, report: Path, tmp_path: Path) -> None:
+    from lwail.report.appendix import hyperparameters, measured_random_data, paper_random_data
+
+    assert paper_random_data().loc["ant", "size"] == 999_930  # the appendix's Table 2
+    stats = tmp_path / "random-data-stats.md"  # as bench/random_data_stats.py writes it
+    stats.write_text(
+        "| task | ours: transitions, episodes | ours: normalized return | paper's dataset |\n"
+        "| --- | --- | --- | --- |\n| hopper | 1000000, 44975 | 1.16 +- 0.53 | Hopper-random-v2 |\n"
+    )
+    assert measured_random_data(stats) == {"hopper": ("1000000, 44975", "1.16 ± 0.53")}
+    assert measured_random_data(tmp_path / "absent.md") == {}
+    scores = with_settings(final_scores(load_results(results)))
+    lwail = int((scores["method"] == "lwail").sum())
+    lines = {(h.type, h.name): h for h in hyperparameters(scores)}
+    length = lines["Actor", "Training length"]
+    assert length.ours == f"200k steps ({lwail} runs)" and length.same is False
+    # a key older runs do not record is the typed config's default, the paper's here
+    assert lines["Disc.", "Learning Rate"].ours == f"0.001 ({lwail} runs)"
+    assert lines["Disc.", "Learning Rate"].same and lines["Disc.", "Optimizer"].same is None
+    # the maze run's small critic: the runs disagree, and so not all are the paper's
+    network = lines["Disc.", "Network Size"]
+    assert network.ours == f"[64, 64] ({lwail - 1} runs), [8, 8] (1 run)" and not network.same
+    text = (report / "REPORT.md").read_text()
+    assert "## Tables 2 and 3: random data and hyperparameters" in text
+    assert "| Disc. | Network Size | [64, 64] | [64, 64] (" in text
+    departs = (  # the env steps have a line of their own
+        "- Hyperparameters (Table 3) of the LWAIL runs: `critic.hidden` (network size) "
+        f"[64, 64] ({lwail - 1} runs), [8, 8] (1 run), not [64, 64].\n"
+    )
+    assert departs in text
+
+
+def test_a_run_passed_over_in_a_grid_is_not_listed_as_taken_by_none(tmp_path: Path) -> None:
+    """Two folders of the same seed and setting: the grid takes the first, and the second is
+    named as passed over, not among the runs no grid takes."""
+    from lwail.report.sections import own_grids, passed_over
+
+    write_run(tmp_path, "evidence", "GAIL", "gail", "hopper", 0, 30.0)
+    write_run(tmp_path, None, "gail", "gail", "hopper", 0, 30.0)
+    scores = with_settings(final_scores(load_results(tmp_path)))
+    assert [name for name, _, _ in own_grids(scores)] == ["evidence"]
+    assert passed_over(scores) == [
+        "`plain/gail/hopper/seed0` (`evidence/GAIL/hopper/seed0` fills its cell of evidence)"
+    ]
+
+
 def test_the_scores_come_out_as_csv(report: Path, results: Path) -> None:
     scores = pd.read_csv(report / "scores.csv")
     counted = final_scores(load_results(results))
@@ -431,6 +490,19 @@ def test_the_scores_come_out_as_csv(report: Path, results: Path) -> None:
     hopper = hopper[hopper["column"] == "hopper"].iloc[0]
     assert hopper["n"] == 3 and hopper["paper_mean"] == pytest.approx(110.52)
     assert not hopper["comparable"]
+
+
+def test_the_same_runs_give_the_same_report_byte_for_byte(
+    results: Path, report: Path, tmp_path: Path
+) -> None:
+    """A committed report is regenerated, not redrawn: every file comes out the same (no date
+    in the PDFs, the figures' included)."""
+    build_report(results, tmp_path)
+    made = sorted(p.relative_to(report) for p in report.rglob("*") if p.is_file())
+    again = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
+    assert made == again
+    for name in made:
+        assert (report / name).read_bytes() == (tmp_path / name).read_bytes(), name
 
 
 def test_a_tree_where_nothing_counts_still_gives_a_report(tmp_path: Path) -> None:
@@ -458,8 +530,8 @@ def test_typeset_text_is_never_read_as_markup(tmp_path: Path) -> None:
 
 
 def test_heatmap_of_a_toy_reward_masks_the_walls() -> None:
-    from lwail.envs.maze2d import layout
-    from lwail.report.figures import maze_grid, reward_heatmap
+    from lwail.envs.maze2d import HEATMAP_PER_CELL, layout, maze_grid
+    from lwail.report.figures import reward_heatmap
 
     maze = layout("Medium")
     goal = maze.cell_to_xy(maze.goal)
@@ -474,10 +546,109 @@ def test_heatmap_of_a_toy_reward_masks_the_walls() -> None:
         return -np.linalg.norm(xy - goal, axis=1)
 
     path = np.array([maze.cell_to_xy(maze.start), goal])
-    figure = reward_heatmap(toy, maze, "toy", [path])
+    shown, _, _ = maze_grid(maze, HEATMAP_PER_CELL)
+    figure = reward_heatmap(toy(shown), maze, HEATMAP_PER_CELL, "toy", [path])
     image = figure.axes[0].images[0].get_array()
     assert np.isnan(np.asarray(image.filled(np.nan))).sum() == (grid == 1).sum() * 144
     assert any(line.get_label() == "expert path" for line in figure.axes[0].get_lines())
+
+
+def maze_reward(expert: np.ndarray) -> Any:
+    """A maze2d LWAIL reward on raw states with a small fresh critic, on the Medium maze."""
+    import torch
+
+    from lwail.config import CriticConfig
+    from lwail.envs.maze2d import layout
+    from lwail.rl.encoders import Identity
+    from lwail.rl.rewards import WassersteinReward
+
+    torch.manual_seed(0)
+    return WassersteinReward(
+        encoder=Identity(4),
+        config=CriticConfig(hidden=(8, 8)),
+        expert_obs=expert[:-1],
+        expert_next_obs=expert[1:],
+        learning_starts=10,
+        device="cpu",
+        generator=torch.Generator().manual_seed(0),
+        maze=layout("Medium"),
+    )
+
+
+def maze_sections(root: Path) -> list[Any]:
+    from lwail.report.sections import heatmap_section
+
+    scores = with_settings(final_scores(load_results(root)))
+    return heatmap_section(scores, root).blocks
+
+
+LOCAL_ENCODER = "/elsewhere/.cache/encoders/maze2d-medium/icvf-20000steps.pt"
+"""An encoder file in some machine's cache: not in the repository."""
+
+
+def test_a_maze_run_saves_its_heat_map_and_the_report_draws_it_from_that_alone(
+    tmp_path: Path,
+) -> None:
+    """The map is drawn from the run's heatmap.npz, though its encoder is nowhere here."""
+    from lwail.envs.maze2d import HEATMAP_PER_CELL, layout, maze_grid
+    from lwail.report.document import Plot
+    from lwail.rl.rewards import HEATMAP_FILE
+
+    maze = layout("Medium")
+    line = np.linspace(maze.cell_to_xy(maze.start), maze.cell_to_xy((1, 2)), 21)
+    expert = np.hstack([line, np.tile([0.5, 0.0], (21, 1))])  # 20 pairs, 0.05 m apart
+    reward = maze_reward(expert)
+    folder = write_run(
+        tmp_path, "maze", "LWAIL", "lwail", "maze2d-medium", 0, 90.0, encoder_path=LOCAL_ENCODER
+    )
+    reward.save(folder)
+    points, walls, _ = maze_grid(maze, HEATMAP_PER_CELL)
+    with np.load(folder / HEATMAP_FILE) as saved:
+        assert np.array_equal(saved["points"], points) and str(saved["maze"]) == "Medium"
+        assert np.allclose(saved["reward"], reward.at_rest_rewards(points))
+        assert int(saved["expert_pairs"]) == 20 and saved["expert_obs"].shape == (20, 4)
+    (plot,) = [block for block in maze_sections(tmp_path) if isinstance(block, Plot)]
+    assert "from its heatmap.npz, written by the run" in plot.caption
+    assert "the 20 expert pairs the critic was trained against" in plot.caption
+    assert "0.050 m apart on average" in plot.caption and "at 0.50 m/s" in plot.caption
+    image = np.asarray(plot.figure.axes[0].images[0].get_array().filled(np.nan)).ravel()
+    assert np.isnan(image).sum() == walls.sum()
+    assert np.allclose(image[~walls], reward.at_rest_rewards(points)[~walls])
+    (path,) = [
+        line for line in plot.figure.axes[0].get_lines() if line.get_label() == "expert path"
+    ]
+    assert len(path.get_xdata()) == 21  # the pairs chained back into one trajectory
+
+
+def test_a_maze_run_that_cannot_be_drawn_says_it_needs_a_rerun_in_one_line(
+    tmp_path: Path,
+) -> None:
+    """A run older than heatmap.npz, whose critic needs an encoder the repository lacks: one
+    line, no path, no error text."""
+    import torch
+
+    from lwail.rl.critic import Critic
+
+    critic = {"hidden": [8, 8], "input_form": "concat"}
+    folder = write_run(
+        tmp_path,
+        "maze",
+        "LWAIL",
+        "lwail",
+        "maze2d-medium",
+        0,
+        90.0,
+        critic=critic,
+        encoder="auto",
+        encoder_path=LOCAL_ENCODER,
+    )
+    torch.save(Critic(4, hidden=(8, 8)).state_dict(), folder / "critic.pt")
+    (line,) = maze_sections(tmp_path)
+    assert line.body == (
+        "`maze/LWAIL/maze2d-medium/seed0`: not drawn; the map needs a rerun of this run: it "
+        "predates the heatmap.npz that maze2d LWAIL runs write at their end, and its critic.pt "
+        "cannot be scored here: the ICVF encoder it used is not in the repository."
+    )
 
 
 def test_the_expert_path_is_the_trajectory_the_run_imitated() -> None:
@@ -540,20 +711,37 @@ def test_paper_tables_match_the_appendix_shape() -> None:
 
 
 COMMITTED = Path(__file__).resolve().parent.parent / "results" / "quick" / "report"
-ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:work|home|root|tmp|Users|mnt|opt)/")
+ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:work|home|root|tmp|Users|mnt|opt|var|srv|private)/")
+
+
+def committed_texts() -> dict[str, str]:
+    """The text of every file of the committed report: REPORT.md and the CSVs as they are,
+    REPORT.pdf and each figure's PDF as pypdf extracts them (a figure's PNG is the same drawing
+    as its PDF, whose text is searchable: `lwail.report.build.RC`)."""
+    from pypdf import PdfReader
+
+    texts = {}
+    for path in sorted(COMMITTED.rglob("*")):
+        name = path.relative_to(COMMITTED).as_posix()
+        if path.suffix in (".md", ".csv"):
+            texts[name] = path.read_text()
+        elif path.suffix == ".pdf":
+            texts[name] = " ".join(page.extract_text() for page in PdfReader(path).pages)
+    return texts
 
 
 def test_the_committed_report_holds_no_local_path_and_no_error_text() -> None:
-    """What `lwail report --results results/quick` committed: no machine's absolute path (a
-    clone's report would differ) and no exception printed in place of a figure."""
-    from pypdf import PdfReader
-
-    markdown = (COMMITTED / "REPORT.md").read_text()
-    pdf = " ".join(p.extract_text() for p in PdfReader(COMMITTED / "REPORT.pdf").pages)
-    for text in (markdown, pdf):
-        assert not ABSOLUTE_PATH.search(text), ABSOLUTE_PATH.search(text)
+    """What `lwail report --results results/quick` committed, every file of it: no machine's
+    absolute path (a clone's report would differ) and no exception printed in place of a
+    figure."""
+    texts = committed_texts()
+    assert {"REPORT.md", "REPORT.pdf", "scores.csv", "final_scores.csv", "cells.csv"} <= set(texts)
+    assert any(name.startswith("figures/") for name in texts)
+    for name, text in texts.items():
+        found = ABSOLUTE_PATH.search(text)
+        assert not found, (name, found)
         for error in ("Error:", "Exception", "Traceback"):
-            assert error not in text
+            assert error not in text, (name, error)
 
 
 def test_the_absolute_path_scan_finds_one() -> None:

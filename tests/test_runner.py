@@ -28,7 +28,8 @@ from lwail.experiments.registry import all_methods
 from lwail.experiments.runner import _locked, run_trials
 from lwail.experiments.suites import load_suite, plan
 from lwail.methods import Method
-from lwail.paths import PROJECT_ROOT
+
+REPO = Path(__file__).resolve().parents[1]
 
 CALLS: list[str] = []
 
@@ -290,7 +291,7 @@ def test_a_killed_grid_resumes_without_redoing_finished_runs(tmp_path, ray_addre
     ]
     runner = subprocess.Popen(
         command,
-        cwd=PROJECT_ROOT,
+        cwd=REPO,
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -407,7 +408,7 @@ def test_a_suite_joins_a_running_cluster_and_reports_each_evaluation_to_tune(tmp
         runner = subprocess.run(
             [sys.executable, "-m", "lwail.cli", "suite", "run", str(path), "--out", str(storage)],
             env={**env, "RAY_ADDRESS": f"127.0.0.1:{port}"},
-            cwd=PROJECT_ROOT,
+            cwd=REPO,
             capture_output=True,
             text=True,
             timeout=300,

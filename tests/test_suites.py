@@ -11,8 +11,9 @@ import pytest
 from lwail.errors import UserError
 from lwail.experiments.registry import all_methods
 from lwail.experiments.suites import load_suite, plan, slugify, suite_names
-from lwail.paths import PROJECT_ROOT
 from lwail.report.frame import task_column
+
+REPO = Path(__file__).resolve().parents[1]
 
 MUJOCO = ("hopper", "halfcheetah", "walker2d", "ant-no-contacts")
 # The appendix's tables and figures: columns (as tasks) and row names, as printed.
@@ -43,7 +44,7 @@ def test_suites_hold_the_appendix_rows_and_columns(name):
     caption = name.replace("table", "Table ").replace("figure", "Figure ")
     assert suite.title.startswith(f"{caption}:")
     assert suite.seeds == (0, 1, 2, 3, 4) and suite.scale == "paper"
-    paper = PROJECT_ROOT / "report" / "paper" / f"{name}.csv"
+    paper = REPO / "lwail" / "report" / "paper" / f"{name}.csv"
     if paper.exists():  # the report's transcription of the table: the same rows and columns
         table = pd.read_csv(paper)
         assert table["row"].tolist() == labels

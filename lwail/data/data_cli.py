@@ -7,10 +7,10 @@ built: `lwail --help` answers at once.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from lwail.errors import UserError
 from lwail.experiments.catalog import task_names
+from lwail.parsing import budget, non_negative_number, path_name, path_text, positive_int, seed
 
 D4RL_SIZE = 1_000_000
 """`lwail.data.random.D4RL_SIZE`, here so that building the parser imports no Minari
@@ -28,22 +28,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("task", metavar="TASK", choices=names, help=tasks)
     p.add_argument(
         "--size",
-        type=int,
+        type=budget,
         default=D4RL_SIZE,
         help="transitions (default: %(default)s, D4RL's)",
     )
-    p.add_argument("--seed", type=int, default=0, help="default: %(default)s")
+    p.add_argument("--seed", type=seed, default=0, help="default: %(default)s")
     p.set_defaults(func=_random)
 
     p = commands.add_parser("expert", help="record expert episodes from a policy")
     p.add_argument("task", metavar="TASK", choices=names, help=tasks)
-    p.add_argument("--policy", required=True, help="SB3 .zip file, or 'waypoint' for maze2d")
+    p.add_argument(
+        "--policy", type=path_text, required=True, help="SB3 .zip file, or 'waypoint' for maze2d"
+    )
     p.add_argument(
         "--vecnormalize",
+        type=path_text,
         help="VecNormalize .pkl, a pickle: loaded only when named here (a zip with "
         "<zip stem>-vecnormalize.pkl beside it is refused without it; default: none)",
     )
-    p.add_argument("--episodes", type=int, default=10, help="default: %(default)s")
+    p.add_argument("--episodes", type=positive_int, default=10, help="default: %(default)s")
     sampling = p.add_mutually_exclusive_group()
     sampling.add_argument(
         "--deterministic",
@@ -58,10 +61,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_false",
         help="sample the policy's actions",
     )
-    p.add_argument("--seed", type=int, default=0, help="default: %(default)s")
+    p.add_argument("--seed", type=seed, default=0, help="default: %(default)s")
     p.add_argument(
         "--noise",
-        type=float,
+        type=non_negative_number,
         default=0.0,
         help="Gaussian action noise std, in action bounds (default: %(default)s)",
     )
@@ -72,7 +75,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = commands.add_parser("import", help="import a D4RL-style .hdf5 or .npz transition file")
     p.add_argument("task", metavar="TASK", choices=names, help=tasks)
     p.add_argument(
-        "file", type=Path, metavar="FILE", help="D4RL-style .hdf5, or .npz with the same keys"
+        "file", type=path_name, metavar="FILE", help="D4RL-style .hdf5, or .npz with the same keys"
     )
     p.add_argument("--id", dest="dataset_id", help="dataset id (default: lwail/TASK/<stem>-v0)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")

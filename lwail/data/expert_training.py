@@ -1,5 +1,6 @@
 """`lwail expert train`: an expert policy for recording demonstrations, trained with TD3 on the
-true reward (the bundled `experts/hopper-td3.pt` was made so; see experts/README.md)."""
+true reward (the bundled `lwail/bundled/experts/hopper-td3.pt` was made so; see the README
+beside it)."""
 
 from __future__ import annotations
 

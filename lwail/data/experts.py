@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -12,6 +13,7 @@ from tqdm import tqdm
 from lwail.data.policies import Policy, load_policy
 from lwail.data.store import Episode, datasets_root, make_episode, save_dataset
 from lwail.errors import UserError
+from lwail.memory import check_fits, dataset_parts
 from lwail.tasks import Task
 
 
@@ -65,8 +67,11 @@ def record_expert(
     """
     if episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {episodes}")
-    if action_noise < 0:
-        raise UserError(f"--noise must be non-negative, got {action_noise}")
+    if not math.isfinite(action_noise) or action_noise < 0:
+        raise UserError(f"--noise must be a finite number >= 0, got {action_noise}")
+    # an expert's episodes run to the time limit, and all of them are held until saved
+    steps = task.max_episode_steps
+    check_fits(f"{episodes} episodes of {steps} steps", dataset_parts(task, episodes * steps))
     policy = load_policy(policy_spec, task, deterministic, seed=seed, vecnormalize=vecnormalize)
     dataset_id = dataset_id or f"lwail/{task.name}/expert-v0"
     if (datasets_root() / dataset_id).exists() and not overwrite:  # before spending the rollouts

@@ -8,13 +8,14 @@ a timeout, or wherever `next_observations[t]` differs from `observations[t + 1]`
 from __future__ import annotations
 
 import re
+import zipfile
 from pathlib import Path
 
 import h5py
 import numpy as np
 
 from lwail.data.store import Episode, make_episode, save_dataset
-from lwail.errors import UserError
+from lwail.errors import UserError, first_line
 from lwail.tasks import Task
 
 REQUIRED = ("observations", "actions", "next_observations", "rewards", "terminals")
@@ -44,8 +45,8 @@ def read_arrays(path: Path) -> dict[str, np.ndarray]:
             raise UserError(
                 f"{path}: unknown file type {path.suffix!r}; expected .hdf5, .h5 or .npz"
             )
-    except (OSError, ValueError) as e:
-        raise UserError(f"{path} cannot be read: {e}") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:  # cut short, or foreign
+        raise UserError(f"{path} cannot be read: {first_line(e)}") from None
     missing = [k for k in REQUIRED if k not in arrays]
     if missing:
         raise UserError(f"{path} lacks {', '.join(missing)} (needs {', '.join(REQUIRED)})")

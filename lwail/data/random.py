@@ -15,6 +15,7 @@ from lwail.data.store import (
     save_dataset,
 )
 from lwail.errors import UserError
+from lwail.memory import check_fits, dataset_parts
 from lwail.tasks import Task
 
 D4RL_SIZE = 1_000_000
@@ -83,6 +84,7 @@ def random_dataset(task: Task, size: int = D4RL_SIZE, seed: int = 0, progress: b
     """The id of a random dataset for `task` with `size` steps from `seed`, made if missing."""
     if size < 1:
         raise UserError(f"random dataset size must be at least 1, got {size}")
+    check_fits(f"a random dataset of {size} steps", dataset_parts(task, size))
     dataset_id = random_dataset_id(task, size, seed)
     if dataset_id in local_dataset_ids():
         made = dataset_metadata(dataset_id).get("lwail", {})

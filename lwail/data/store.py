@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import hashlib
+import logging
 import os
 import platform
 import shutil
@@ -112,12 +113,11 @@ def validate(episodes: Sequence[Episode], task: Task, source: str) -> None:
 
 
 def datasets_root() -> Path:
-    """`$MINARI_DATASETS_PATH`, else `<cache>/minari`; exported so Minari's tools agree."""
-    root = os.environ.get("MINARI_DATASETS_PATH")
-    if not root:
-        root = str(cache_dir() / "minari")
-        os.environ["MINARI_DATASETS_PATH"] = root
-    return Path(root)
+    """`$MINARI_DATASETS_PATH`, else `<cache>/minari`, as an absolute path; exported so
+    Minari's tools agree (Minari joins a relative root into its own paths twice)."""
+    root = Path(os.environ.get("MINARI_DATASETS_PATH") or cache_dir() / "minari").absolute()
+    os.environ["MINARI_DATASETS_PATH"] = str(root)
+    return root
 
 
 def _check_id(dataset_id: str) -> None:
@@ -318,7 +318,8 @@ def _ensure_namespace(dataset_id: str) -> None:
 
 def local_dataset_ids() -> list[str]:
     """Ids of the datasets under `datasets_root()`, sorted."""
-    datasets_root()
+    if not datasets_root().is_dir():  # none; and Minari's listing would make the folder
+        return []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a misconfigured folder is skipped, not an error here
         return sorted(minari.list_local_datasets())
@@ -351,18 +352,44 @@ def dataset_metadata(dataset_id: str) -> dict[str, Any]:
     return dict(minari.load_dataset(dataset_id).storage.metadata)
 
 
+class _FailedRequests(logging.Handler):
+    """Takes huggingface_hub's warnings (each failed request and its retry) off the console and
+    keeps what they say was tried, for the one line a failed download ends in."""
+
+    MARK = " thrown while requesting "
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.count = 0
+        self.last = ""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        message = record.getMessage()
+        if self.MARK in message:
+            self.count += 1
+            self.last = message.partition(self.MARK)[2]
+
+    def tried(self) -> str:
+        """E.g. '; tried GET https://huggingface.co/api/datasets 6 times', or '' if nothing was."""
+        return f"; tried {self.last} {self.count} times" if self.count else ""
+
+
 @contextlib.contextmanager
-def _quiet_hub() -> Iterator[None]:
-    """Silence huggingface_hub's retry warnings: a failed download ends in our one-line error."""
-    import logging
+def _quiet_hub() -> Iterator[_FailedRequests]:
+    """huggingface_hub's log, for the block, into a `_FailedRequests` only."""
+    # imported first: importing it (lazily, from inside a download) sets up the logger anew
+    import huggingface_hub.utils.logging  # noqa: F401
 
     logger = logging.getLogger("huggingface_hub")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
+    saved = logger.level, logger.propagate, logger.handlers[:]
+    failed = _FailedRequests()
+    logger.setLevel(logging.WARNING)
+    logger.propagate, logger.handlers = False, [failed]
     try:
-        yield
+        yield failed
     finally:
-        logger.setLevel(level)
+        logger.setLevel(saved[0])
+        logger.propagate, logger.handlers = saved[1], saved[2]
 
 
 def download(dataset_id: str) -> None:
@@ -371,21 +398,24 @@ def download(dataset_id: str) -> None:
     datasets_root()
     if dataset_id.startswith(f"{LOCAL_NAMESPACE}/"):
         raise UserError(f"{dataset_id} is a local id ({LOCAL_NAMESPACE}/...): nothing to download")
-    try:
-        with _quiet_hub():
+    with _quiet_hub() as failed:
+        try:
             minari.download_dataset(dataset_id)
-    except Exception as e:  # offline, no huggingface_hub, unknown remote id, ...
-        raise UserError(f"dataset {dataset_id} could not be downloaded ({e})") from None
+        except Exception as e:  # offline, an unknown remote id, ...
+            raise UserError(
+                f"dataset {dataset_id} could not be downloaded ({e}){failed.tried()}"
+            ) from None
 
 
 def _open(dataset_id: str, task: Task) -> minari.MinariDataset:
-    datasets_root()
-    try:
-        return minari.load_dataset(dataset_id)
-    except FileNotFoundError:
-        pass
-    except Exception as e:  # a broken folder: h5py, json and Minari raise many kinds
-        raise UserError(f"dataset {dataset_id} cannot be read: {e}") from None
+    # only a folder that is there is loaded: Minari's load makes its root, even for none
+    if (datasets_root() / dataset_id).is_dir():
+        try:
+            return minari.load_dataset(dataset_id)
+        except FileNotFoundError:
+            pass
+        except Exception as e:  # a broken folder: h5py, json and Minari raise many kinds
+            raise UserError(f"dataset {dataset_id} cannot be read: {e}") from None
     if not dataset_id.startswith(f"{LOCAL_NAMESPACE}/"):
         raise UserError(
             f"dataset {dataset_id} is not local: fetch it with `lwail data download {dataset_id}` "

@@ -72,6 +72,34 @@ def layout(maze: str) -> Layout:
     return LAYOUTS[maze]
 
 
+def layout_of_env(env_id: str) -> Layout | None:
+    """The layout of a PointMaze env id ('PointMaze_Medium-v3' -> Medium's), else None."""
+    if not env_id.startswith("PointMaze_"):
+        return None
+    return LAYOUTS.get(env_id.removeprefix("PointMaze_").rsplit("-v", 1)[0])
+
+
+HEATMAP_PER_CELL = 12
+"""Sample points per cell side of the reward heat map's grid (section 4.1)."""
+
+
+def maze_grid(
+    maze: Layout, per_cell: int = HEATMAP_PER_CELL
+) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+    """Cell-centred (x, y) sample points over the whole maze in PointMaze metres: the points as
+    (H*W, 2), whether each lies in a wall (H*W,), and the image extent (left, right, bottom,
+    top)."""
+    rows, cols = len(maze.grid), len(maze.grid[0])
+    xs = (np.arange(cols * per_cell) + 0.5) / per_cell - cols / 2
+    ys = rows / 2 - (np.arange(rows * per_cell) + 0.5) / per_cell
+    x, y = np.meshgrid(xs, ys)
+    points = np.stack([x.ravel(), y.ravel()], axis=1)
+    row_index = np.floor(rows / 2 - points[:, 1]).astype(int)
+    col_index = np.floor(points[:, 0] + cols / 2).astype(int)
+    walls = np.asarray(maze.grid)[row_index, col_index] == 1
+    return points, walls, (-cols / 2, cols / 2, -rows / 2, rows / 2)
+
+
 def env_kwargs(maze: str) -> dict[str, Any]:
     """gym.make keyword arguments for PointMaze_<maze>-v3 as D4RL maze2d.
 

@@ -1,7 +1,8 @@
 """`lwail demo` (`make demo`): the whole pipeline on Hopper in minutes, offline.
 
 1. a small random dataset, the task-agnostic data ICVF learns from;
-2. one expert demonstration, recorded from the bundled TD3 expert (`experts/hopper-td3.pt`);
+2. one expert demonstration, recorded from the bundled TD3 expert
+   (`lwail/bundled/experts/hopper-td3.pt`);
 3. a short ICVF pretraining on that random data, which LWAIL's `auto` encoder then finds;
 4. the `demo` suite (LWAIL, BC and GAIL, two seeds) through the runner's Ray executor;
 5. the same three methods at smoke scale, whose curves demo.json records (`smoke_curves`);
@@ -30,13 +31,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from lwail.errors import UserError
-from lwail.paths import PROJECT_ROOT, cache_dir, data_home
+from lwail.paths import cache_dir, data_home, package_file
 
 if TYPE_CHECKING:
     from lwail.experiments.suites import Suite
     from lwail.tasks import Task
 
-BUNDLED_EXPERT = PROJECT_ROOT / "experts" / "hopper-td3.pt"
+BUNDLED_EXPERT = package_file("bundled", "experts", "hopper-td3.pt")
 DEMO_SUITE = "demo"
 DEMO_THREADS = 1
 """Torch threads of the demo's own process. An ICVF's weights are the same on one thread as on
@@ -54,12 +55,12 @@ class DemoConfig:
     seeds: tuple[int, ...] = (0, 1)
     expert: Path = BUNDLED_EXPERT
     """A TD3 actor file (`lwail expert train`); one deterministic episode is the demonstration."""
-    results: Path = PROJECT_ROOT / "results" / "demo"
+    results: Path = Path("results/demo")
     """Run folders (`<results>/demo/<scale>/...`), `report/`, and `demo.json`: the step times,
     commit, machine and smoke curves of the last invocation that trained runs."""
-    context: Path = PROJECT_ROOT / "results" / "quick"
-    """Committed quick-scale runs; those of the demo's methods on its task are drawn behind its
-    curves, and say where they go after its 30k env steps."""
+    context: Path = Path("results/quick")
+    """Committed quick-scale runs (a clone has them); those of the demo's methods on its task are
+    drawn behind its curves, and say where they go after its 30k env steps."""
     home: Path = field(default_factory=lambda: cache_dir() / "demo")
     """The private data home: Minari datasets under `minari/`, encoders under `encoders/`."""
     executor: str = "ray"
@@ -91,10 +92,11 @@ def run_demo(config: DemoConfig) -> Path:
     """Run every step; returns the report's Markdown path. Raises UserError on bad input and
     when a trial failed (after the report of the others is written)."""
     from lwail.config import LWAILConfig, scaled
+    from lwail.data.policies import load_policy
     from lwail.data.random import random_dataset
     from lwail.experiments.runner import run_trials
     from lwail.experiments.suites import load_suite, plan
-    from lwail.io import write_json
+    from lwail.io import check_writable_folder, write_json
     from lwail.report.build import build_report
     from lwail.rl.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.runs import git_commit, machine, read_status
@@ -103,17 +105,22 @@ def run_demo(config: DemoConfig) -> Path:
     if not config.expert.is_file():
         raise UserError(
             f"no expert policy at {config.expert}; the bundled one is {BUNDLED_EXPERT}, "
-            "made by `lwail expert train hopper` (see experts/README.md)"
+            "made by `lwail expert train hopper` (see lwail/bundled/experts/README.md)"
         )
     suite = load_suite(DEMO_SUITE)
     (task,) = (get_task(name) for name in suite.tasks)
     # The trials check their config when planned: bad seeds or scale fail before any work.
     trials = plan(suite, scale=config.scale, seeds=config.seeds, storage=config.results)
+    # Its folders and the expert's shapes too, before the random dataset is made.
+    check_writable_folder(config.home, "data home (--home)")
+    check_writable_folder(config.results, "results folder (--results)")
+    load_policy(str(config.expert), task, deterministic=True)
     encoder = scaled(LWAILConfig(task=task.name), config.scale)
     # A rerun that trains nothing keeps the measured record (demo.json), smoke curves included.
     untrained = [t for t in trials if (read_status(t.out) or {}).get("status") != "complete"]
     steps = Steps(total=6 if untrained else 5)
-    with torch_threads(DEMO_THREADS), data_home(config.home):
+    # absolute: the trials, in Ray's workers, do not share this process's working directory
+    with torch_threads(DEMO_THREADS), data_home(config.home.absolute()):
         with steps(f"random dataset ({encoder.random_dataset_size} steps of {task.name})"):
             size = encoder.random_dataset_size
             random_id = random_dataset(task, size=size, seed=0, progress=True)
@@ -142,7 +149,8 @@ def run_demo(config: DemoConfig) -> Path:
                 smoke = smoke_curves(suite, Path(storage))
         with steps("report"):
             report = config.results / "report"
-            built = build_report(config.results, report, DEMO_SUITE, config.context)
+            context = config.context if config.context.is_dir() else None  # a clone has it
+            built = build_report(config.results, report, DEMO_SUITE, context)
         record: dict[str, Any] = {
             "command": "lwail demo",
             "scale": config.scale,

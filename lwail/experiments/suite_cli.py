@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from lwail.errors import UserError
 from lwail.parsing import (
     non_negative_int,
     non_negative_number,
+    path_name,
     positive_int,
     positive_number,
     seed_range,
@@ -50,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--rows", type=_names, help="only these rows, by label or slug (a,b; default: all)"
     )
-    p.add_argument("--out", type=Path, help="storage root (default results/)")
+    p.add_argument("--out", type=path_name, help="storage root (default results/)")
     p.add_argument(
         "--executor",
         default="ray",
@@ -112,6 +112,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from lwail.experiments.registry import all_methods
     from lwail.experiments.runner import Resources, run_trials
     from lwail.experiments.suites import DEFAULT_STORAGE, load_suite, plan, select_rows
+    from lwail.io import check_writable_folder
     from lwail.runs import read_status
 
     suite = load_suite(args.name)
@@ -137,12 +138,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
         )
     resources = Resources(cpus=args.cpus_per_trial, gpus=args.gpus_per_trial)
-    if args.dry_run:
-        for trial in trials:
-            status = (read_status(trial.out) or {}).get("status", "not started")
-            print(f"{trial.id:<60}{trial.method:<16}{status}")
-        print(f"{len(trials)} trials; storage {storage}")
-        return 0
+    # what the run would refuse, a dry run refuses too
+    check_writable_folder(storage, "storage (--out)")
     if args.executor == "serial" and args.address:
         raise UserError("--address joins a Ray cluster; it needs --executor ray")
     if args.executor == "serial" and resources.gpus > 0:
@@ -150,6 +147,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         if not torch.cuda.is_available():
             raise UserError("--gpus-per-trial asks for CUDA, but torch sees no CUDA device here")
+    if args.dry_run:
+        for trial in trials:
+            status = (read_status(trial.out) or {}).get("status", "not started")
+            print(f"{trial.id:<60}{trial.method:<16}{status}")
+        print(f"{len(trials)} trials; storage {storage}")
+        return 0
     try:
         summary = run_trials(
             trials,

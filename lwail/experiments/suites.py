@@ -1,12 +1,12 @@
-"""The paper's grids as data: one TOML file per table and figure under `suites/`, read and
+"""The paper's grids as data: one TOML file per table and figure under `lwail/suites/`, read and
 checked here, and turned into trials (one run of one method on one task with one seed).
 
-A suite file (schema in suites/README.md) names the paper's columns (`tasks`) and rows; a row is
-a registered method with config `options`, or `paper_only` (a row the paper quotes from another
-paper, which nothing here runs). The paper's numbers are the report's (report/paper/*.csv).
-Every key is checked when the file is read; method names and option values are checked against
-the method registry when a grid is planned (`plan`), since some methods land after their suite.
-A trial's run folder is
+A suite file (schema in lwail/suites/README.md) names the paper's columns (`tasks`) and rows; a
+row is a registered method with config `options`, or `paper_only` (a row the paper quotes from
+another paper, which nothing here runs). The paper's numbers are the report's
+(lwail/report/paper/*.csv). Every key is checked when the file is read; method names and option
+values are checked against the method registry when a grid is planned (`plan`), since some methods
+land after their suite. A trial's run folder is
 
     <storage>/<suite>/<scale>/<row-slug>/<task>/seed<N>/
 
@@ -24,10 +24,10 @@ from typing import Any
 
 from lwail.errors import UserError
 from lwail.parsing import parse_seeds, typed_overrides
-from lwail.paths import PROJECT_ROOT
+from lwail.paths import package_file
 
-SUITES_DIR = PROJECT_ROOT / "suites"
-DEFAULT_STORAGE = PROJECT_ROOT / "results"
+SUITES_DIR = package_file("suites")
+DEFAULT_STORAGE = Path("results")
 
 SUITE_KEYS = {
     "name": "the suite's name, the file's stem (table5)",
@@ -131,7 +131,7 @@ def suite_names() -> list[str]:
 
 
 def load_suite(name: str) -> Suite:
-    """A suite by name (suites/NAME.toml) or by the path of a .toml file."""
+    """A suite by name (lwail/suites/NAME.toml) or by the path of a .toml file."""
     path = Path(name)
     if path.suffix != ".toml":
         names = suite_names()
@@ -139,9 +139,13 @@ def load_suite(name: str) -> Suite:
             raise UserError(f"unknown suite {name!r}; valid: {', '.join(names)}")
         path = SUITES_DIR / f"{name}.toml"
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))  # TOML is UTF-8, always
     except OSError as exc:
         raise UserError(f"cannot read suite file {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise UserError(
+            f"{path.name}: not valid TOML: byte {exc.start} is not UTF-8 ({exc.reason})"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path.name}: not valid TOML: {exc}") from None
     return parse_suite(data, path)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 from collections import Counter
 from pathlib import Path
 
@@ -19,13 +18,16 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from lwail.paths import PROJECT_ROOT
+from lwail.paths import relative_to_cwd
+from lwail.report.appendix import hyperparameter_departures
 from lwail.report.cells import EMBEDDINGS
 from lwail.report.document import Block, Plot, Table, Text
 from lwail.report.frame import FINAL_EVALS
+from lwail.report.provenance import machine_text
 from lwail.report.stats import MARGIN, MIN_SEEDS
 from lwail.report.tables import DASH, PAPER_STEPS, TASK_ORDER, Grid, TableView, steps_text
 from lwail.report.verdicts import FEW, VERDICTS, Outcome, Verdict, budget_text
+from lwail.runs import source_git
 
 HEADLINE = (("table5", "LWAIL", "LWAIL (ICVF)"), ("table10", "TD3", "TD3 on the true reward"))
 """The headline rows: (paper table, its row, how page 1 names it)."""
@@ -35,25 +37,15 @@ OWN_EXPERTS = "lwail/"
 """Expert dataset ids this project recorded (`lwail data expert`); Minari's are `mujoco/...`."""
 
 
-def _git(*args: str) -> str:
-    try:
-        done = subprocess.run(
-            ["git", *args], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=5
-        )
-    except (OSError, subprocess.SubprocessError):
-        return ""
-    return done.stdout.strip()
-
-
 def report_stamp() -> str:
     """'commit e9fecfc (tracked files changed since), of 2026-12-23, on an AMD EPYC (x86_64)':
     the code that made the report, its commit's date (not today's, so that a rerun of the same
     commit gives the same report) and the machine's CPU."""
     import platform
 
-    commit = _git("rev-parse", "--short", "HEAD") or "unknown"
-    dirty = " (tracked files changed since)" if _git("status", "--porcelain", "-uno") else ""
-    date = _git("log", "-1", "--format=%cs", "HEAD") or "an unknown date"
+    commit = source_git("rev-parse", "--short", "HEAD") or "unknown"
+    dirty = " (tracked files changed since)" if source_git("status", "--porcelain", "-uno") else ""
+    date = source_git("log", "-1", "--format=%cs", "HEAD") or "an unknown date"
     cpu = _cpu() or platform.processor() or "an unrecorded CPU"
     return f"commit {commit}{dirty}, of {date}, on {cpu} ({platform.machine()})"
 
@@ -94,10 +86,12 @@ def departures(scores: pd.DataFrame, filled: pd.DataFrame) -> list[str]:
 
     lines = []
     budgets = scores.apply(lambda r: f"{r.scale} scale, {steps_text(r.budget)}", axis=1)
-    lines.append(
-        f"Env steps: {_counts(budgets)}, not the paper's {steps_text(PAPER_STEPS)}. Learning "
-        "had not finished, so no cell is set against the paper's as a difference."
-    )
+    short = scores["budget"].fillna(0) < PAPER_STEPS
+    if short.any():
+        lines.append(
+            f"Env steps: {_counts(budgets)}, not the paper's {steps_text(PAPER_STEPS)}: no "
+            "cell below it is set against the paper's as a difference."
+        )
     per_cell = filled.groupby(["suite", "row", "column", "budget"])["seed"].nunique()
     lines.append(
         f"Seeds: {_counts(per_cell.map(lambda n: f'{n} a cell'), 'cell')} of the paper's cells "
@@ -106,18 +100,30 @@ def departures(scores: pd.DataFrame, filled: pd.DataFrame) -> list[str]:
     )
     steps = icvf_steps(scores)
     if len(steps):
-        lines.append(
+        checks = scores.loc[steps.index, "config"].map(encoder_check)
+        line = (
             f"ICVF encoders' training steps: {_counts(steps)}, not the release's "
-            f"{RELEASE_ICVF}. The project found a 20k-step ICVF to be effectively its random "
-            "initialization (issue 41), so every ICVF-based cell (LWAIL and the +ICVF rows: "
-            "every run whose encoder is an ICVF) is provisional."
+            f"{RELEASE_ICVF}. The encoder check (`lwail icvf check`), as runs record it: "
+            f"{_counts(checks)}."
         )
+        if (checks != PASSES).any():
+            line += (
+                " Every cell resting on an encoder that does not pass it (LWAIL and the +ICVF "
+                "rows) is provisional"
+            )
+            if ((steps == steps_text(UNTRAINED_STEPS)) & (checks == NOT_CHECKED)).any():
+                line += (
+                    f"; the project's {steps_text(UNTRAINED_STEPS)}-step encoders fail it "
+                    "(lwail/bundled/encoders/README.md)"
+                )
+            line += "."
+        lines.append(line)
     ids = scores["expert_dataset_id"].fillna("not recorded")
     own = ids.str.startswith(OWN_EXPERTS)
     expert = f"Expert data: {int(own.sum())} runs imitate this project's own recordings"
     lines.append(
         f"{expert} (`lwail data expert`, ids `{OWN_EXPERTS}<task>/expert-v0`) of RL Zoo TQC "
-        "policies (TRPO for Ant; results/quick/README.md), not D4RL's expert-v2"
+        "policies (TRPO for Ant; docs/algorithm.md), not D4RL's expert-v2"
         + (f"; other runs: {_counts(ids[~own])}." if (~own).any() else ".")
     )
     tasks = all_tasks()
@@ -129,10 +135,11 @@ def departures(scores: pd.DataFrame, filled: pd.DataFrame) -> list[str]:
             for t in sorted(ants, key=lambda t: -runs[t])
             if t in tasks
         )
+        labelled = " A run on the 105-dim `ant` is labelled with its task." if "ant" in ants else ""
         lines.append(
             f"Ant: {dims}, not D4RL's "
             "111 (84 of them contact forces, all zero under MuJoCo 2). The paper's Ant column "
-            "holds `ant-no-contacts`; a run on the 105-dim `ant` is labelled with its task."
+            f"holds `ant-no-contacts`.{labelled}"
         )
     envs = sorted({tasks[t].env_id for t in set(scores["task"]) if t in tasks})
     lines.append(
@@ -145,11 +152,28 @@ def departures(scores: pd.DataFrame, filled: pd.DataFrame) -> list[str]:
             f"Maze2d: {', '.join(f'`{m}`' for m in mazes)} is our choice for Table 10's Maze2D "
             "column and the heat map; the paper does not name its maze."
         )
+    hyperparameters = hyperparameter_departures(scores)
+    if hyperparameters:
+        lines.append(hyperparameters)
     lines.append(
         "Table 9's SMODICE, SAIL and ORIL are not run here: their numbers are quoted from the "
         "SMODICE paper, as the paper quotes them."
     )
     return lines
+
+
+PASSES, FAILS, NOT_CHECKED = "passes", "fails", "not recorded"
+UNTRAINED_STEPS = 20_000
+"""The ICVF steps of the project's first encoders, which fail the encoder check."""
+
+
+def encoder_check(config: str) -> str:
+    """A run's encoder check as its config.json records it (`lwail.rl.encoders`): PASSES,
+    FAILS, or NOT_CHECKED (older runs, and encoders never checked)."""
+    check = json.loads(config).get("encoder_check")
+    if not isinstance(check, dict):
+        return NOT_CHECKED
+    return PASSES if check.get("passes") else FAILS
 
 
 def _headline_cells(views: list[TableView]) -> list[tuple[str, str, dict[str, object]]]:
@@ -252,11 +276,11 @@ def front_page(
     """Page 1: what was run and by what, the headline numbers, the claims' verdicts, the
     departures from the paper."""
     folders = frame["run"].nunique()
-    if results.resolve().is_relative_to(PROJECT_ROOT):  # no local path in a committed report
-        results = results.resolve().relative_to(PROJECT_ROOT)
+    results = relative_to_cwd(results)
     tally = Counter(v.verdict for v in found)
     verdicts = ", ".join(f"{tally[v]} {v}" for v in VERDICTS if tally[v])
-    hosts = _counts(scores.apply(_machine, axis=1)) if len(scores) else "none"
+    machines = scores.apply(lambda r: machine_text(r["cpu"], r["host"]), axis=1)
+    hosts = _counts(machines) if len(scores) else "none"
     summary = (
         f"This report sets our runs of *Latent Wasserstein Adversarial Imitation Learning* "
         f"(LWAIL) and its baselines beside the paper's Tables 4-10 and Figures 8-9. It was made "
@@ -282,11 +306,3 @@ def front_page(
     lines = "\n".join(f"- {line}" for line in departures(scores, filled))
     blocks.append(Text(f"**How these runs depart from the paper's**\n{lines}"))
     return blocks
-
-
-def _machine(run: pd.Series) -> str:
-    """A run's machine as its config.json records it: its CPU where recorded, else its host."""
-    cpu, host = run.get("cpu"), run.get("host")
-    if isinstance(cpu, str):
-        return cpu
-    return f"host {host}, CPU not recorded" if isinstance(host, str) else "not recorded"

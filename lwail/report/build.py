@@ -3,7 +3,9 @@ the tables and verdicts (`tables`, `verdicts`) -> the document's sections (`sect
 REPORT.md, REPORT.pdf (`document`, `typeset`), figures/ and the scores as CSV (`export`).
 
 Everything is read from the frame `load_results` returns; nothing opens a run file but it and
-the heat map's critic.pt (`lwail.report.heatmap`).
+the heat map's heatmap.npz or critic.pt (`lwail.report.heatmap`). Beside the run folders, only
+the paper's numbers (`lwail/report/paper/`) and bench/results/random-data-stats.md (our random
+data beside Table 2: `lwail.report.appendix`) are read.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import matplotlib
 import pandas as pd
 
 from lwail.errors import choose
-from lwail.paths import PROJECT_ROOT
 from lwail.report import sections as make
 from lwail.report.abstract import front_page
 from lwail.report.cells import FIGURES, cell_matches, one_per_seed, with_settings
@@ -28,8 +29,8 @@ from lwail.report.tables import TableView, cells_frame, table_views
 from lwail.report.typeset import write_pdf
 from lwail.report.verdicts import quoted_numbers, verdicts
 
-DEFAULT_RESULTS = PROJECT_ROOT / "results"
-DEFAULT_OUT = PROJECT_ROOT / "report" / "out"
+DEFAULT_RESULTS = Path("results")
+DEFAULT_OUT = Path("report/out")
 TITLE = "LWAIL reproduction report"
 RC = {"pdf.fonttype": 42, "ps.fonttype": 42, "font.size": 7, "axes.titlesize": 8}
 """TrueType fonts in PDFs, so that their text can be searched and extracted."""
@@ -106,6 +107,8 @@ def assemble(
         make.verdicts_section(found),
         Section("How to read this report", [Text(make.HOW_TO_READ)]),
     ]
+    if len(shown) > 1:
+        sections.append(make.appendix_section(scores))
     for name in shown:
         if name in paper:
             mine = [v for v in views if v.spec.suite == name]

@@ -1,7 +1,7 @@
 """Which of the paper's cells a run fills: decided from its recorded config, not its labels.
 
 The paper's tables and figures are the suite files that define them (PAPER_GRIDS:
-suites/table4.toml ... table10.toml, figure8.toml, figure9.toml). A row of one is a method and
+lwail/suites/table4.toml ... table10.toml, figure8.toml, figure9.toml). A row of one is a method and
 config options, a column a task. A run fills the cell (suite, row, task) when
 
 - its method trains as the row's (the same learner: `lwail --encoder none` is Table 5's
@@ -66,7 +66,8 @@ def _dotted(options: dict[str, Any], prefix: str = "") -> list[str]:
     return keys
 
 
-def _lookup(config: dict[str, Any], key: str) -> Any:
+def lookup(config: dict[str, Any], key: str) -> Any:
+    """The value at a dotted key of a config as config.json records it, else MISSING."""
     value: Any = config
     for part in key.split("."):
         if not isinstance(value, dict) or part not in value:
@@ -110,7 +111,7 @@ def defaults(
     if registered is None:
         return None
     config = to_dict(registered.config(scale if scale in SCALES else "paper", **dict(options)))
-    found = {key: _lookup(config, key) for key in setting_keys()}
+    found = {key: lookup(config, key) for key in setting_keys()}
     return {key: _as_json(key, value) for key, value in found.items() if value is not MISSING}
 
 
@@ -120,7 +121,7 @@ def run_setting(method: str, scale: str, config: dict[str, Any]) -> dict[str, An
     default = defaults(method, scale)
     if default is None:
         return None
-    recorded = {key: _lookup(config, key) for key in default}
+    recorded = {key: lookup(config, key) for key in default}
     return {
         key: default[key] if value is MISSING else _as_json(key, value)
         for key, value in recorded.items()

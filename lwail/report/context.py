@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from lwail.paths import PROJECT_ROOT
+from lwail.paths import relative_to_cwd
 from lwail.report.cells import with_settings
 from lwail.report.frame import BATCH_STEPS, counted, final_scores, load_results
 from lwail.report.tables import Budget, budgets, steps_text
@@ -29,16 +29,14 @@ class Context:
     """A results folder whose longer runs stand behind the grids' own."""
 
     folder: Path
-    """As the report names it: relative to the project, if inside it."""
+    """As the report names it: relative to the working directory, if inside it."""
     frame: pd.DataFrame
     """Its runs (`load_results`)."""
 
 
 def load_context(folder: Path) -> Context:
     frame = load_results(folder)
-    if folder.resolve().is_relative_to(PROJECT_ROOT):  # no local path in a committed report
-        folder = folder.resolve().relative_to(PROJECT_ROOT)
-    return Context(folder, frame)
+    return Context(relative_to_cwd(folder), frame)
 
 
 def longer_runs(context: pd.DataFrame, mine: pd.DataFrame, budget: Budget) -> pd.DataFrame:

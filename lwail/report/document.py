@@ -74,7 +74,10 @@ def write_figures(document: Document, out: Path) -> list[Path]:
 
 
 def _save(figure: Figure, path: Path, fmt: str) -> None:
-    figure.savefig(path, format=fmt, dpi=PNG_DPI if fmt == "png" else None)
+    if fmt == "png":
+        figure.savefig(path, format=fmt, dpi=PNG_DPI)
+    else:  # no creation date: the same runs give the same file, whatever the day
+        figure.savefig(path, format=fmt, metadata={"CreationDate": None})
 
 
 def markdown_table(grid: Grid) -> str:

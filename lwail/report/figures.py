@@ -10,7 +10,7 @@ what a figure shows in full is its caption in the document.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -107,10 +107,10 @@ def row_style(index: int) -> dict[str, str]:
 def _paper_axis(ax: Axes, budget: float) -> float:
     """The x axis from 0 to the runs' budget, with a labelled place beside it for the paper's
     value at its 1M steps; returns that place."""
-    place = budget * 1.09
+    place = budget * 1.25  # far enough from the budget's tick that their labels stay apart
     ticks = [t for t in np.linspace(0, budget, 5)]
-    ax.set_xlim(-0.02 * budget, budget * 1.15)
-    ax.axvline(budget * 1.03, color="lightgray", lw=0.6)
+    ax.set_xlim(-0.02 * budget, budget * 1.36)
+    ax.axvline(budget * 1.1, color="lightgray", lw=0.6)
     ax.set_xticks([*ticks, place], [*(steps_label(t) for t in ticks), "paper\n1M"])
     return place
 
@@ -283,35 +283,22 @@ def pseudo_reward_figure(
     return figure
 
 
-def maze_grid(maze: Layout, per_cell: int) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
-    """Cell-centred (x, y) sample points over the whole maze in PointMaze metres: the points as
-    (H*W, 2), whether each lies in a wall (H*W,), and the image extent (left, right, bottom,
-    top)."""
-    rows, cols = len(maze.grid), len(maze.grid[0])
-    xs = (np.arange(cols * per_cell) + 0.5) / per_cell - cols / 2
-    ys = rows / 2 - (np.arange(rows * per_cell) + 0.5) / per_cell
-    x, y = np.meshgrid(xs, ys)
-    points = np.stack([x.ravel(), y.ravel()], axis=1)
-    row_index = np.floor(rows / 2 - points[:, 1]).astype(int)
-    col_index = np.floor(points[:, 0] + cols / 2).astype(int)
-    walls = np.asarray(maze.grid)[row_index, col_index] == 1
-    return points, walls, (-cols / 2, cols / 2, -rows / 2, rows / 2)
-
-
 def reward_heatmap(
-    reward: Callable[[np.ndarray], np.ndarray],
+    values: np.ndarray,
     maze: Layout,
+    per_cell: int,
     title: str,
     paths: Sequence[np.ndarray] = (),
-    per_cell: int = 12,
 ) -> Figure:
-    """`reward(points (N, 2) of (x, y)) -> (N,)` over the free cells of `maze`, walls drawn in
-    black, the start (circle) and goal (star) cells marked, and the expert's (x, y) `paths`
-    (one (T, 2) array per trajectory) over it."""
+    """The reward `values` at the points of `maze_grid(maze, per_cell)` over the free cells of
+    `maze`, walls drawn in black, the start (circle) and goal (star) cells marked, and the
+    expert's (x, y) `paths` (one (T, 2) array per trajectory) over it."""
+    from lwail.envs.maze2d import maze_grid
+
     points, walls, extent = maze_grid(maze, per_cell)
-    values = np.asarray(reward(points), dtype=float).reshape(-1)
+    values = np.asarray(values, dtype=float).reshape(-1)
     if values.shape != (len(points),):
-        raise ValueError(f"reward returned {values.shape}, expected ({len(points)},)")
+        raise ValueError(f"{values.shape} reward values, expected ({len(points)},)")
     image = np.where(walls, np.nan, values).reshape(len(maze.grid) * per_cell, -1)
     figure = Figure(figsize=(5.0, 4.4), layout="constrained")
     ax = figure.subplots()

@@ -106,8 +106,8 @@ TASK_COLUMN = {"halfcheetah-mismatch": "halfcheetah", "ant-no-contacts": "ant"}
 
 FINAL_EVALS = 3
 """How many of a run's last evaluations its final score averages: the mean of the last 3, the
-one definition the report, results/quick/README.md and bench/quick_summary.py share (a single
-evaluation swings by tens of points at one seed)."""
+one definition the report and the tables of `lwail report --fill` share (a single evaluation
+swings by tens of points at one seed)."""
 CORRELATED = ("pseudo_reward", "pseudo_reward_raw")
 """Curve columns whose Pearson r and Spearman rho with the true reward per step, over a run's
 evaluations after its first critic update, `final_scores` gives as `r_<column>` and

@@ -1,13 +1,20 @@
-"""A run's saved critic as the maze2d heat map's reward(xy) (section 4.1 of the paper), and the
-expert's path to draw over it.
+"""What the maze2d heat map (section 4.1 of the paper) draws: the final critic's reward over
+the maze, and the expert's path over it.
 
-The folder of an LWAIL run on a maze2d task holds `critic.pt`, written as
-`torch.save(critic.state_dict())` of the run's final `lwail.rl.critic.Critic`
-(`lwail.rl.rewards.WassersteinReward`) and read back with `weights_only=True`. The critic is
-rebuilt from config.json's `config`: `critic.hidden` and `critic.input_form`, and its encoder from
-`config.encoder_path` (the phi file the run used, `auto` resolved) if present, else
-`config.encoder` when that is `none` or a file path, found in this repository
-(`repository_path`: committed or bundled files only), so that every clone draws the same map.
+A maze2d LWAIL run writes both at its end, `heatmap.npz` in its folder
+(`lwail.rl.rewards.save_heatmap`): the critic's values on the map's grid (`maze_grid`) and the
+expert pairs it was trained against. They are computed there because they need the run's
+encoder, which a clone of the repository may not hold (a 20k-step ICVF lives in the local
+cache), so that every clone draws the same map from what is committed.
+
+A run older than that file is drawn from its `critic.pt` (`torch.save(critic.state_dict())`,
+read back with `weights_only=True`) where the encoder it used is in this repository
+(`repository_path`: committed or bundled files only): the critic is rebuilt from config.json's
+`critic.hidden` and `critic.input_form`, its encoder from `config.encoder_path` (the phi file
+the run used, `auto` resolved) if present, else `config.encoder` when that is `none` or a file
+path. Where neither can be drawn, the report says in one line that the map needs a rerun of the
+run (`NotDrawable`): it is not drawn from a local file a clone lacks, and the report does not
+fail, since the rest of it stands without the map.
 
 Each grid point (x, y) is scored as a ball at rest there, s = s' = (x, y, 0, 0):
 reward = sigmoid(-f(phi(s), phi(s'))), through `lwail.rl.critic.pseudo_reward`. The critic's input
@@ -23,9 +30,12 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from lwail.envs.maze2d import Layout
 
 CRITIC_FILE = "critic.pt"
 OBS_DIM = 4
@@ -48,41 +58,30 @@ class NotDrawable(Exception):
 
 
 def repository_path(recorded: str) -> Path | None:
-    """The file in this repository that a recorded path names, wherever the run was made: the
-    longest tail of its parts that is a file here and that git tracks (a committed or bundled
-    file, so that a fresh clone draws the same map; an ignored cache does not count)."""
+    """The file in the working directory's repository that a recorded path names, wherever the
+    run was made: the longest tail of its parts that is a file here and that git tracks (a
+    committed or bundled file, so that a fresh clone draws the same map; an ignored cache does
+    not count)."""
     import subprocess
 
-    from lwail.paths import PROJECT_ROOT
-
+    here = Path.cwd()
     parts = Path(recorded).parts
     for start in range(1, len(parts)):
-        candidate = PROJECT_ROOT.joinpath(*parts[start:])
-        if not candidate.is_file():
+        relative = Path(*parts[start:])
+        if not (here / relative).is_file():
             continue
-        relative = candidate.relative_to(PROJECT_ROOT).as_posix()
         try:
             listed = subprocess.run(
-                ["git", "ls-files", "--error-unmatch", relative],
-                cwd=PROJECT_ROOT,
+                ["git", "ls-files", "--error-unmatch", relative.as_posix()],
+                cwd=here,
                 capture_output=True,
                 timeout=5,
             )
         except (OSError, subprocess.SubprocessError):
-            return candidate  # not a git checkout: what is there is what there is
+            return here / relative  # not a git checkout: what is there is what there is
         if listed.returncode == 0:
-            return candidate
+            return here / relative
     return None
-
-
-def short_path(recorded: str) -> str:
-    """A recorded path from its `.cache`, `encoders` or `results` folder on (no machine's
-    local path): '.cache/encoders/maze2d-medium-dense/icvf-....pt'."""
-    parts = Path(recorded).parts
-    for index, part in enumerate(parts):
-        if part in (".cache", "encoders", "results"):
-            return "/".join(parts[index:])
-    return parts[-1]
 
 
 def _encoder(config: dict[str, Any]) -> Any:
@@ -96,10 +95,7 @@ def _encoder(config: dict[str, Any]) -> Any:
         raise NotDrawable("its config.json records encoder 'auto' but not the file it used")
     found = repository_path(name)
     if found is None:
-        raise NotDrawable(
-            f"the ICVF encoder it used, `{short_path(name)}`, is not in the repository "
-            "(neither committed nor bundled under encoders/)"
-        )
+        raise NotDrawable("the ICVF encoder it used is not in the repository")
     return load_encoder(found, OBS_DIM)
 
 
@@ -141,6 +137,68 @@ class ExpertPath:
     """Mean distance between consecutive states, metres (a maze cell is 1 m)."""
     speed: float
     """Mean |(vx, vy)| of the states."""
+
+
+@dataclass(frozen=True)
+class MapValues:
+    """A heat map's rewards at the points of `maze_grid(maze, per_cell)`, where they come
+    from, and the expert's path when the run saved it."""
+
+    values: np.ndarray
+    per_cell: int
+    source: str
+    expert: ExpertPath | None
+
+
+def map_values(run_dir: Path, maze: Layout) -> MapValues:
+    """The run's own HEATMAP_FILE; for a run older than it, its critic.pt scored here, when the
+    encoder it used is in the repository; else NotDrawable, saying that it needs a rerun."""
+    from lwail.envs.maze2d import HEATMAP_PER_CELL, maze_grid
+    from lwail.rl.rewards import HEATMAP_FILE
+
+    stored = run_dir / HEATMAP_FILE
+    if stored.is_file():
+        with np.load(stored, allow_pickle=False) as data:
+            per_cell = int(data["per_cell"])
+            points, _, _ = maze_grid(maze, per_cell)
+            same = data["points"].shape == points.shape and np.allclose(data["points"], points)
+            if str(data["maze"]) != maze.name or not same:
+                raise NotDrawable(f"its {HEATMAP_FILE} is not on the {maze.name} maze's grid")
+            source = f"its {HEATMAP_FILE}, written by the run"
+            return MapValues(data["reward"], per_cell, source, saved_expert(data))
+    if not (run_dir / CRITIC_FILE).is_file():
+        raise NotDrawable(f"it holds neither {HEATMAP_FILE} nor {CRITIC_FILE}")
+    try:
+        reward = critic_reward(run_dir)
+    except NotDrawable as why:
+        raise NotDrawable(
+            f"it predates the {HEATMAP_FILE} that maze2d LWAIL runs write at their end, and "
+            f"its {CRITIC_FILE} cannot be scored here: {why}"
+        ) from None
+    points, _, _ = maze_grid(maze, HEATMAP_PER_CELL)
+    source = f"its {CRITIC_FILE}, scored by the report"
+    return MapValues(reward(points), HEATMAP_PER_CELL, source, None)
+
+
+def saved_expert(data: Any) -> ExpertPath | None:
+    """The expert's path from a HEATMAP_FILE's pairs (None if it holds none): pairs whose s'
+    is the next pair's s join one path, so that whole trajectories come back as lines."""
+    obs, next_obs = data["expert_obs"], data["expert_next_obs"]
+    if not len(obs):
+        return None
+    breaks = np.flatnonzero(np.any(next_obs[:-1, :2] != obs[1:, :2], axis=1)) + 1
+    paths = [
+        np.vstack([o[:, :2], n[-1:, :2]])
+        for o, n in zip(np.split(obs, breaks), np.split(next_obs, breaks), strict=True)
+    ]
+    total = int(data["expert_pairs"])
+    kept = "" if total == len(obs) else f", the first {len(obs)} of {total} drawn"
+    return ExpertPath(
+        paths,
+        f"the {total} expert pairs the critic was trained against{kept}",
+        float(np.linalg.norm(next_obs[:, :2] - obs[:, :2], axis=1).mean()),
+        float(np.linalg.norm(obs[:, 2:4], axis=1).mean()),
+    )
 
 
 def expert_path(config: dict[str, Any]) -> ExpertPath | str:

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from lwail.paths import PROJECT_ROOT
+from lwail.paths import package_file
 
-PAPER_DIR = PROJECT_ROOT / "report" / "paper"
+PAPER_DIR = package_file("report", "paper")
 AVERAGE = "average"
 STD_SUFFIX = "_std"
 TITLES = {

@@ -92,10 +92,18 @@ def _commit(commit: object) -> tuple[str, str]:
     return commit.removesuffix("-dirty"), "dirty" if commit.endswith("-dirty") else "clean"
 
 
+def machine_text(cpu: object, host: object) -> str:
+    """A run's machine as its config.json records it: its CPU where recorded, else its host
+    name (older runs record only that)."""
+    if isinstance(cpu, str):
+        return cpu
+    return f"host {host}, CPU not recorded" if isinstance(host, str) else "not recorded"
+
+
 def cost_grid(scores: pd.DataFrame) -> Grid:
     """Per run: the commit and whether its tree was clean, the machine, device, torch, python,
     threads and wall time."""
-    header = ["run", "commit", "tree", "host", "device", "torch", "python", "threads", "wall"]
+    header = ["run", "commit", "tree", "machine", "device", "torch", "python", "threads", "wall"]
     rows = []
     for run in scores.sort_values("run").itertuples():
         commit, tree = _commit(run.commit)
@@ -103,7 +111,7 @@ def cost_grid(scores: pd.DataFrame) -> Grid:
         wall = DASH if pd.isna(run.wall_s) else f"{run.wall_s / 60:.1f} min"
         if isinstance(run.reused_from, str):
             wall = f"copy of {run.reused_from}"
-        line = [run.run, commit, tree, _text(run.host), device, _text(run.torch)]
+        line = [run.run, commit, tree, machine_text(run.cpu, run.host), device, _text(run.torch)]
         rows.append([[x] for x in [*line, _text(run.python), _text(run.threads), wall]])
     return Grid(header, rows)
 
@@ -113,11 +121,13 @@ def total_cost(scores: pd.DataFrame) -> str:
     trained = scores[scores["reused_from"].isna()]
     hours = trained["wall_s"].sum() / 3600
     unknown = int(trained["wall_s"].isna().sum())
-    hosts = ", ".join(sorted({str(h) for h in trained["host"].dropna()})) or "not recorded"
+    machines = trained.apply(lambda r: machine_text(r["cpu"], r["host"]), axis=1)
+    on = ", ".join(f"{m} ({n} runs)" for m, n in sorted(machines.value_counts().items()))
     missing = f"; {unknown} runs do not record theirs" if unknown else ""
     return (
         f"Wall time in all: {hours:.2f} h over {len(trained)} trained runs (copies excluded"
-        f"{missing}), on {hosts}. Runs shared their machine with others: not benchmarks."
+        f"{missing}), on {on or 'machines not recorded'}. Runs shared their machine with "
+        "others: not benchmarks."
     )
 
 
@@ -142,6 +152,13 @@ def _short_path(path: object) -> str:
     return "/".join(parts[-2:])
 
 
+def _steps(value: object) -> str:
+    """ICVF steps as recorded (a float where pandas met a missing one): 20000.0 -> '20k'."""
+    if isinstance(value, int | float) and not math.isnan(value):
+        return steps_text(int(value))
+    return DASH
+
+
 def encoder_grid(scores: pd.DataFrame) -> Grid:
     """Per task and ICVF file: its training steps and data, as the run recorded them; for an
     older run, which records neither, the budget its config asked for (`icvf_steps`)."""
@@ -151,10 +168,10 @@ def encoder_grid(scores: pd.DataFrame) -> Grid:
     for key, runs in icvf.groupby(keys, sort=True, dropna=False):
         task, path, steps, data = key
         if isinstance(path, str):
-            made = [_short_path(path), _text(steps), _text(data)]
+            made = [_short_path(path), _steps(steps), _text(data)]
         else:
             asked = {json.loads(c).get("icvf_steps") for c in runs["config"]}
-            planned = ", ".join(_text(a) for a in sorted(asked, key=str))
+            planned = ", ".join(_steps(a) for a in sorted(asked, key=str))
             made = ["not recorded", f"{planned} (config icvf_steps)", "not recorded"]
         rows.append([[str(task)], *([x] for x in made), [str(len(runs))]])
     return Grid(["task", "ICVF file", "steps", "trained on", "runs"], rows)

@@ -1,4 +1,5 @@
-"""`lwail report [--suite NAME] [--results DIR] [--out DIR] [--context DIR]`."""
+"""`lwail report [--suite NAME] [--results DIR] [--out DIR] [--context DIR]`, and
+`lwail report --fill FILE ...` (the generated tables of Markdown documents)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,11 @@ from typing import Any
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    if args.fill:
+        return cmd_fill(args.fill)
+    from lwail.io import check_writable_folder
+
+    check_writable_folder(args.out, "report folder (--out)")  # before the runs are read
     from lwail.report.build import build_report
 
     start = time.perf_counter()
@@ -22,9 +28,18 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_fill(paths: list[str]) -> int:
+    from lwail.report.fill import fill
+
+    for path in paths:
+        count = fill(Path(path))
+        print(f"{path}: {count} generated table{'' if count == 1 else 's'} written from its runs")
+    return 0
+
+
 def register(commands: Any) -> None:
     """Add `report` to the `lwail` subcommands."""
-    from lwail.paths import PROJECT_ROOT
+    from lwail.parsing import path_text
 
     parser = commands.add_parser(
         "report", help="tables and figures from the run folders: REPORT.md and REPORT.pdf"
@@ -36,17 +51,28 @@ def register(commands: Any) -> None:
     )
     parser.add_argument(
         "--results",
-        default=str(PROJECT_ROOT / "results"),
+        type=path_text,
+        default="results",
         help="the run folders (default: results/)",
     )
     parser.add_argument(
         "--out",
-        default=str(PROJECT_ROOT / "report" / "out"),
+        type=path_text,
+        default="report/out",
         help="where the report goes (default: report/out/)",
     )
     parser.add_argument(
         "--context",
+        type=path_text,
         help="a results folder whose longer runs of the same methods and tasks are drawn "
         "behind the curves of the runs' own grids (`lwail demo`: results/quick)",
+    )
+    parser.add_argument(
+        "--fill",
+        nargs="+",
+        metavar="FILE",
+        help="instead of a report: rewrite the generated tables of these Markdown files (between "
+        "`<!-- lwail table KIND ... -->` and `<!-- end lwail table -->`) from the runs they "
+        "name (lwail/report/fill.py; default: none, the report is built)",
     )
     parser.set_defaults(func=cmd_report)

@@ -20,14 +20,7 @@ from lwail.report.document import Block, Plot, Section, Table, Text
 from lwail.report.export import DATA_FILES
 from lwail.report.figures import learning_curves, pseudo_reward_figure, reward_heatmap
 from lwail.report.frame import FINAL_EVALS, NO_SUITE, counted, skipped
-from lwail.report.heatmap import (
-    CRITIC_FILE,
-    ExpertPath,
-    NotDrawable,
-    critic_reward,
-    expert_path,
-    maze_of,
-)
+from lwail.report.heatmap import ExpertPath, NotDrawable, expert_path, map_values, maze_of
 from lwail.report.paper import PaperTable
 from lwail.report.stats import CONFIDENCE, MIN_SEEDS
 from lwail.report.tables import (
@@ -40,6 +33,7 @@ from lwail.report.tables import (
     budgets,
     cells_grid,
     frame_grid,
+    has_iqm,
     iqm_grid,
     paper_spec,
     runs_spec,
@@ -55,7 +49,7 @@ FINAL = (
     "evaluations (each the mean over that evaluation's deterministic episodes)."
 )
 HOW_TO_READ = f"""\
-{FINAL} The same definition is used by results/quick/README.md and bench/quick_summary.py.
+{FINAL} The tables of results/quick/README.md are made with the same definition.
 
 Which runs fill a paper cell is decided from each run's recorded config, not from the suite \
 that made it: a run fills every cell whose method, task and options it matches (the \
@@ -66,7 +60,9 @@ A cell, ours beside the paper's:
 - ours: with one seed its value and which seed; with two, their mean and each seed's value; \
 from {MIN_SEEDS} seeds on, mean ± sample std (ddof=1) and the number of seeds. Then the \
 budget the runs had (200k = 200,000 env steps).
-- the paper's mean ± std, after 1M env steps (appendix Tables 4-10, report/paper/).
+- the paper's mean ± std, after 1M env steps (appendix Tables 4-10, lwail/report/paper/); \
+Table 9's SMODICE, SAIL and ORIL are numbers the paper quotes from the SMODICE paper, at a \
+budget it does not state, and are labelled so.
 - Δ = ours - paper, only where our runs had the paper's budget (1M env steps at the paper \
 scale). At a smaller budget no difference is shown: learning had not finished.
 - {chr(8212)}: no complete run (never a zero). average: the mean of the row's task means, \
@@ -75,9 +71,11 @@ only when every task has a run, as the paper's Average.
 IQM over tasks: the interquartile mean of a row's runs' final scores pooled over its tasks, \
 on the seeds every task has, so that each task weighs the same (rliable's aggregate; \
 computed with numpy and scipy, since rliable.library does not import beside pandas 3). With \
-at most 3 runs the trim removes nothing and it is called a mean. Its \
-{CONFIDENCE:.0%} interval (stratified bootstrap over the runs of each task) is given only \
-when every task has at least {MIN_SEEDS} seeds, else n/a.
+at most 3 runs the trim removes nothing and it is called a mean. It and its \
+{CONFIDENCE:.0%} interval (stratified bootstrap over the runs of each task) are given only for \
+a row with at least {MIN_SEEDS} seeds on every task: an IQM of one run a task keeps the \
+middle tasks and drops the others, and would rank rows by which tasks those are. Below that, \
+a table's evidence is its cells, task by task.
 
 BC's "step" is a gradient batch (it trains the batches of imitation's benchmark), so its \
 curves have axes of their own. Only runs whose status.json says complete count; the others \
@@ -99,6 +97,33 @@ def expert_scores(scores: pd.DataFrame) -> dict[str, float]:
     over runs that record it)."""
     recorded = scores.dropna(subset=["expert_score"])
     return recorded.groupby("column")["expert_score"].median().astype(float).to_dict()
+
+
+def appendix_section(scores: pd.DataFrame) -> Section:
+    """The paper's Tables 2 (random data) and 3 (hyperparameters) beside ours
+    (`lwail.report.appendix`)."""
+    from lwail.report import appendix
+
+    measured = (
+        "Ours: `python bench/random_data_stats.py` measured the project's own random data "
+        "(`lwail data random TASK`: uniform-random actions), in "
+        f"`{appendix.RANDOM_DATA_STATS.as_posix()}`"
+    )
+    if not appendix.measured_random_data():
+        measured += ", which is not here: not measured"
+    blocks: list[Block] = [
+        Table(
+            "Table 2: the random data ICVF trains on, ours beside D4RL's (normalized return: "
+            f"mean ± std over episodes). {measured}",
+            appendix.random_data_grid(scores),
+        ),
+        Table(
+            "Table 3: LWAIL's hyperparameters, the paper's beside those the counted LWAIL runs "
+            "ran with (their config.json, else the typed config's default at their scale)",
+            appendix.hyperparameter_grid(scores),
+        ),
+    ]
+    return Section("Tables 2 and 3: random data and hyperparameters", blocks)
 
 
 def verdicts_section(found: list[Verdict]) -> Section:
@@ -154,7 +179,12 @@ def table_section(
             caption += " (no difference shown: the budgets differ)"
         section.blocks.append(Table(caption, cells_grid(view.cells, spec, budget)))
         iqm = f"{table.title}: IQM over tasks, {budget}"
-        section.blocks.append(Table(iqm, iqm_grid(view.runs, spec)))
+        if has_iqm(view.runs, spec):
+            section.blocks.append(Table(iqm, iqm_grid(view.runs, spec)))
+        else:
+            section.blocks.append(
+                Text(f"**{iqm}:** not given: no row has {MIN_SEEDS} seeds on every task.")
+            )
     if found and any(v.outcomes for v in found):
         title = f"{claim.title}: the claim's comparisons"
         section.blocks.append(Table(title, verdict_grid(found)))
@@ -310,43 +340,27 @@ def r_grid(filled: pd.DataFrame) -> Grid:
 
 
 def heatmap_section(scores: pd.DataFrame, results: Path) -> Section:
-    """Section 4.1's heat map for each counted maze2d LWAIL run that saved its critic, with the
-    expert's path over it."""
+    """Section 4.1's heat map for each counted maze2d LWAIL run, with the expert's path over it,
+    from what its folder holds (`lwail.report.heatmap.map_values`); one line for a run whose
+    map cannot be drawn from it."""
     section = Section("Maze2d reward heat map (section 4.1)")
     is_maze = scores["task"].map(lambda task: maze_of(task) is not None).astype(bool)
     mazes = scores[is_maze & scores["method"].str.startswith("lwail")]
-    saved = [r for r in mazes.itertuples() if (results / r.run / CRITIC_FILE).is_file()]
-    if not saved:
-        lacking = ", ".join(f"`{r}`" for r in mazes["run"]) or "there is none"
-        section.blocks.append(
-            Text(
-                f"Not drawn: no counted maze2d LWAIL run in these results holds "
-                f"`{CRITIC_FILE}` (LWAIL runs save their final critic there). Maze2d LWAIL "
-                f"runs without it: {lacking}."
-            )
-        )
+    if mazes.empty:
+        section.blocks.append(Text("Not drawn: no counted maze2d LWAIL run in these results."))
         return section
-    section.blocks.append(
-        Text(
-            "What the map shows: the final critic's pseudo-reward sigmoid(-f(phi(s), phi(s'))) "
-            "at s = s' = (x, y, 0, 0), the ball at rest at each point, over the free cells. "
-            "The critic reads a pair of 4-dim states and a picture shows two numbers; this "
-            "slice lets the reward vary with position alone, and is close to the pairs the "
-            "critic saw where consecutive states lie a small fraction of a cell apart (the "
-            "caption gives the expert's mean step and speed, to judge the at-rest slice by)."
-        )
-    )
-    for run in saved:
-        config = json.loads(run.config)
-        title = f"{run.task}: {run.method}, seed {run.seed}"  # the caption names the folder
+    drawn: list[Block] = []
+    for run in mazes.itertuples():
+        maze = _layout(run.task)
         try:
-            reward = critic_reward(results / run.run)
-        except NotDrawable as why:  # what the repository lacks: said in one line
-            section.blocks.append(Text(f"`{run.run}`: the heat map is not drawn: {why}."))
+            found = map_values(results / run.run, maze)
+        except NotDrawable as why:  # what the folder and the repository lack, in one line
+            drawn.append(Text(f"`{run.run}`: not drawn; the map needs a rerun of this run: {why}."))
             continue
-        path = expert_path(config)
+        path = found.expert or expert_path(json.loads(run.config))
         paths = path.paths if isinstance(path, ExpertPath) else []
-        figure = reward_heatmap(reward, _layout(run.task), title, paths)
+        title = f"{run.task}: {run.method}, seed {run.seed}"  # the caption names the folder
+        figure = reward_heatmap(found.values, maze, found.per_cell, title, paths)
         if isinstance(path, ExpertPath):
             expert = (
                 f"White: the expert path, {path.source}; its consecutive states are "
@@ -354,9 +368,25 @@ def heatmap_section(scores: pd.DataFrame, results: Path) -> Section:
             )
         else:
             expert = f"The expert path is not drawn: {path}."
-        caption = f"Pseudo-reward of `{run.run}`'s final critic over {run.task}. {expert}"
-        section.blocks.append(Plot(slug(f"heatmap-{run.run}"), caption, figure))
+        caption = (
+            f"Pseudo-reward of `{run.run}`'s final critic over {run.task}, from "
+            f"{found.source}. {expert}"
+        )
+        drawn.append(Plot(slug(f"heatmap-{run.run}"), caption, figure))
+    if any(isinstance(block, Plot) for block in drawn):
+        section.blocks.append(Text(HEATMAP_SLICE))
+    section.blocks += drawn
     return section
+
+
+HEATMAP_SLICE = (
+    "What the map shows: the final critic's pseudo-reward sigmoid(-f(phi(s), phi(s'))) at "
+    "s = s' = (x, y, 0, 0), the ball at rest at each point, over the free cells. The critic "
+    "reads a pair of 4-dim states and a picture shows two numbers; this slice lets the reward "
+    "vary with position alone, and is close to the pairs the critic saw where consecutive "
+    "states lie a small fraction of a cell apart (the caption gives the expert's mean step and "
+    "speed, to judge the at-rest slice by)."
+)
 
 
 def _layout(task: str) -> Layout:
@@ -370,14 +400,12 @@ def own_grids(scores: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame]]:
     """The runs' own grids that are not the paper's, as (name, title, final scores with `row`
     and `column`): each suite file a run's labels name, filled as paper cells are, by config
     (`cells.cell_matches`: whichever command made a run), one run per seed; then the runs that
-    no grid takes and no paper table's suite made, by method and setting. Columns are tasks,
-    not the paper's columns: `ant` (105 dims) and `ant-no-contacts` (27) are apart."""
-    from lwail.experiments.suites import load_suite, suite_names
+    no grid matches and no paper table's suite made, by method and setting (a run whose cell
+    another folder of its seed fills is in neither: `passed_over`). Columns are tasks, not the
+    paper's columns: `ant` (105 dims) and `ant-no-contacts` (27) are apart."""
+    from lwail.experiments.suites import load_suite
 
-    by_task = scores.assign(column=scores["task"])
-    names = tuple(sorted(set(scores["suite"]) - set(paper_grids()) - {NO_SUITE}))
-    names = tuple(n for n in names if n in suite_names())
-    filled = one_per_seed(cell_matches(by_task, names)) if names else by_task.iloc[:0]
+    by_task, names, matches, filled = _own_cells(scores)
     grids = []
     for name in names:
         mine = filled[filled["suite"] == name]
@@ -388,12 +416,40 @@ def own_grids(scores: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame]]:
             f"{mine['column'].nunique()} tasks, {many} seed{'s' if seeds.max() > 1 else ''} a cell)"
         )
         grids.append((name, title, mine))
-    unplaced = ~scores["run"].isin(filled["run"]) & ~scores["suite"].isin(paper_grids())
+    # a run that matches a grid's cell another folder of its seed fills is not "unplaced"
+    unplaced = ~scores["run"].isin(matches["run"]) & ~scores["suite"].isin(paper_grids())
     rest = by_task[unplaced]
     if not rest.empty:
         title = "Runs that no grid takes, by method and setting"
         grids.append((NO_SUITE, title, rest.assign(row=rest["setting"])))
     return grids
+
+
+def _own_cells(
+    scores: pd.DataFrame,
+) -> tuple[pd.DataFrame, tuple[str, ...], pd.DataFrame, pd.DataFrame]:
+    """(the runs with their task as column, the suite files their labels name that are not
+    the paper's, the runs' matches of those files' cells, the runs filling them: one a seed)."""
+    from lwail.experiments.suites import suite_names
+
+    by_task = scores.assign(column=scores["task"])
+    names = tuple(sorted(set(scores["suite"]) - set(paper_grids()) - {NO_SUITE}))
+    names = tuple(n for n in names if n in suite_names())
+    matches = cell_matches(by_task, names) if names else by_task.iloc[:0]
+    return by_task, names, matches, one_per_seed(matches)
+
+
+def passed_over(scores: pd.DataFrame) -> list[str]:
+    """'`evidence/quick/gail/hopper/seed0` (`gail/hopper/seed0` fills its cell of evidence)':
+    each run matching a cell of the runs' own grids that another folder of its seed fills."""
+    _, _, matches, filled = _own_cells(scores)
+    cell = ["suite", "row", "column", "scale", "budget", "seed"]
+    fills = filled.set_index(cell)["run"]
+    lines = []
+    for run in matches[~matches["run"].isin(filled["run"])].itertuples():
+        key = tuple(getattr(run, c) for c in cell)
+        lines.append(f"`{run.run}` (`{fills[key]}` fills its cell of {run.suite})")
+    return sorted(set(lines))
 
 
 def other_grids_section(
@@ -450,6 +506,14 @@ def other_grids_section(
                 section.blocks.append(Text(after))
     if not grids:
         section.blocks.append(Text("None: every run was made by a paper table's suite."))
+    duplicates = passed_over(scores)
+    if duplicates:
+        section.blocks.append(
+            Text(
+                "Passed over, as a cell takes one run a seed (the first folder): "
+                f"{'; '.join(duplicates)}."
+            )
+        )
     return section
 
 

@@ -84,11 +84,17 @@ class TableSpec:
     has_average: bool
     paper: pd.DataFrame | None
     """The paper's long-form values (row, column, paper_mean, paper_std), or None."""
+    quoted: tuple[str, ...] = ()
+    """Rows whose numbers the paper quotes from another paper (its suite's `paper_only`: Table
+    9's SMODICE, SAIL and ORIL), at a budget it does not state."""
 
 
 def paper_spec(table: PaperTable) -> TableSpec:
+    from lwail.report.cells import paper_grids  # cells reads the paper's tables too
+
+    quoted = tuple(row.label for row in paper_grids()[table.name].rows if row.paper_only)
     return TableSpec(
-        table.name, table.title, table.rows, table.columns, table.has_average, table.values
+        table.name, table.title, table.rows, table.columns, table.has_average, table.values, quoted
     )
 
 
@@ -182,13 +188,16 @@ def ours_lines(cell: Cell, budget: Budget) -> list[str]:
     return [_number(cell.mean, cell.std), f"{cell.n} seeds · {budget.short}"]
 
 
-def cell_lines(cell: Cell, budget: Budget, paper: bool) -> list[str]:
-    """Ours, then (with `paper`) the paper's value at its budget and, only when the budgets
-    agree, the difference."""
+def cell_lines(cell: Cell, budget: Budget, paper: bool, quoted: bool = False) -> list[str]:
+    """Ours, then (with `paper`) the paper's value at its budget (a `quoted` one, from another
+    paper, without one) and, only when the budgets agree, the difference."""
     lines = ours_lines(cell, budget)
     if not paper:
         return lines
     theirs = _number(cell.paper_mean, cell.paper_std)
+    if quoted:
+        lines.append(f"paper {theirs}, quoted from another paper")
+        return lines
     lines.append(f"paper {theirs} · {steps_text(PAPER_STEPS)}")
     if budget.comparable and not math.isnan(cell.mean) and not math.isnan(cell.paper_mean):
         lines.append(f"Δ {cell.mean - cell.paper_mean:+.2f}")
@@ -201,7 +210,8 @@ def cells_grid(cells: Sequence[Cell], spec: TableSpec, budget: Budget) -> Grid:
     lookup = {(c.row, c.column): c for c in cells}
     paper = spec.paper is not None
     rows = [
-        [[row], *(cell_lines(lookup[row, c], budget, paper) for c in columns)] for row in spec.rows
+        [[row], *(cell_lines(lookup[row, c], budget, paper, row in spec.quoted) for c in columns)]
+        for row in spec.rows
     ]
     return Grid(["row", *columns], rows)
 
@@ -230,15 +240,34 @@ def cells_frame(cells: Sequence[Cell], suite: str, budget: Budget) -> pd.DataFra
     )
 
 
+def _task_groups(runs: pd.DataFrame, spec: TableSpec, row: str) -> list[np.ndarray]:
+    """A row's final scores, one array per task of `spec` it has runs on, in seed order."""
+    mine = runs[(runs["row"] == row) & runs["column"].isin(spec.columns)].sort_values("seed")
+    return [g.to_numpy(dtype=float) for _, g in mine.groupby("column")["final"]]
+
+
+def has_iqm(runs: pd.DataFrame, spec: TableSpec) -> bool:
+    """Whether some row of `spec` has MIN_SEEDS seeds on every task it has runs on."""
+    groups = [_task_groups(runs, spec, row) for row in spec.rows]
+    return any(g and min(len(x) for x in g) >= MIN_SEEDS for g in groups)
+
+
 def iqm_grid(runs: pd.DataFrame, spec: TableSpec) -> Grid:
     """Per row, its runs' final scores pooled over the table's tasks: the IQM (a mean when
-    the trim removes nothing) and its interval, n/a unless every task has MIN_SEEDS seeds."""
+    the trim removes nothing) and its interval, only for a row with MIN_SEEDS seeds on every
+    task: an IQM of one or two runs a task keeps the middle tasks and drops the others, and
+    would rank rows by which tasks those are."""
     lines = []
     for row in spec.rows:
-        mine = runs[(runs["row"] == row) & runs["column"].isin(spec.columns)].sort_values("seed")
-        groups = [g.to_numpy(dtype=float) for _, g in mine.groupby("column")["final"]]
+        groups = _task_groups(runs, spec, row)
         if not groups:
             lines.append([[row], [DASH], [DASH], ["0"], ["0"]])
+            continue
+        fewest = min(len(g) for g in groups)
+        if fewest < MIN_SEEDS:
+            seeds = f"n/a: {fewest} seed{'s' if fewest > 1 else ''} a task"
+            runs_in = str(sum(len(g) for g in groups))
+            lines.append([[row], [seeds], ["n/a"], [str(len(groups))], [runs_in]])
             continue
         agg = aggregate(groups)
         value = f"{agg.value:.2f}" + (" (mean)" if agg.name == "mean" else "")

@@ -40,8 +40,9 @@ CRITERION = (
     f"the smallest difference the runs could detect ({POWER_Z:g} bootstrap standard errors: "
     f"found 80% of the time). Below {MIN_SEEDS} seeds a task on either side there is no "
     "aggregate and no direction: \u201ctoo few seeds to decide\u201d, with each task's sign "
-    "of A - B alone. No runs on a side, or a number the paper quotes at 1M steps against ours "
-    "at fewer: \u201cuntested\u201d. A claim takes the weakest verdict of its comparisons "
+    "of A - B alone. No runs on a side, or a number the paper quotes from another paper "
+    "against ours at fewer env steps than the paper's 1M: \u201cuntested\u201d. A claim takes "
+    "the weakest verdict of its comparisons "
     f"(from the strongest: {', '.join(VERDICTS)})."
 )
 
@@ -242,7 +243,10 @@ def judge(
 
     if isinstance(b, Side) and b.row in quoted:
         if not budget.comparable:
-            why = f"{b.name}'s {quoted[b.row]:.2f} is quoted at 1M steps; ours ran {budget.short}"
+            why = (
+                f"{b.name}'s {quoted[b.row]:.2f} is quoted from another paper; ours ran "
+                f"{budget.short} env steps, not the paper's 1M"
+            )
             return Outcome(said, UNTESTED, why)
         b = quoted[b.row]
     mine = _groups(runs, a)

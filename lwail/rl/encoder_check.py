@@ -1,7 +1,7 @@
 """Does an encoder phi embed the task's dynamics, or is it still, in effect, its random init?
 
 An ICVF trained too briefly (20k steps) stays close to the random network it started from, and
-LWAIL on it fails where it learns with a trained one (docs/algorithm.md, "ICVF budget"). These
+LWAIL on it fails where it learns with a trained one (docs/decisions/icvf-budget.md). These
 numbers tell the two apart, on states of the task's random dataset:
 
 - `cka_to_init`: linear CKA between phi(s) and an untrained phi's (same shape, seed 0) on the
@@ -119,12 +119,13 @@ def velocity_count(task: Task) -> int:
 
 PROBE_PAIRS = 1000
 """Pairs a side in the reward probe (LWAIL's critic batch is 4000: a quarter keeps the check to a
-minute; the authors' encoders and the 20k ones stay far apart at it, encoders/README.md)."""
+minute; the authors' encoders and the 20k ones stay far apart at it,
+lwail/bundled/encoders/README.md)."""
 
 
 def saturated_pairs(task: Task, count: int = PROBE_PAIRS, seed: int = 0) -> tuple[Tensor, Tensor]:
     """(s, s') of random saturated actions (each component -1 or +1 of its range): the thrashing
-    LWAIL on an untrained embedding settles into (docs/algorithm.md, "ICVF budget")."""
+    LWAIL on an untrained embedding settles into (docs/decisions/encoder-check.md)."""
     env = task.make_env()
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low, env.action_space.high
@@ -208,11 +209,11 @@ THRESHOLDS = (
 )
 """A trained embedding passes both. Calibrated on the authors' released encoders (CKA to init
 0.02-0.28, step over raw 0.42-0.83 on HalfCheetah, Hopper, Walker2d) and the 20k-step ones
-(0.56-0.82 and 0.90-1.05): encoders/README.md gives every encoder's numbers. Walker2d sets both
-bounds (the authors' 0.28 and 0.83 against the 20k one's 0.56 and 0.90). The reward probe is
-reported but decides nothing: fitted against uniform random actions alone, it pays saturated
-actions little on every encoder (Hopper: 0.048 of the expert's reward on the authors' phi, 0.064
-on the 20k one)."""
+(0.56-0.82 and 0.90-1.05): lwail/bundled/encoders/README.md gives every encoder's numbers.
+Walker2d sets both bounds (the authors' 0.28 and 0.83 against the 20k one's 0.56 and 0.90). The
+reward probe is reported but decides nothing: fitted against uniform random actions alone, it pays
+saturated actions little on every encoder (Hopper: 0.048 of the expert's reward on the authors' phi,
+0.064 on the 20k one)."""
 
 
 def check_numbers(

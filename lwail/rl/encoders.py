@@ -2,10 +2,10 @@
 
 `auto` is the task's ICVF phi at the run's ICVF budget (`icvf_steps`; the paper's is the task's
 own, `Task.paper_icvf_steps`): one cached under `.cache/encoders/` if the user trained it, else
-the one the project ships under `encoders/` if it was trained at that budget, else one trained
-now on the task's random dataset, if that is short (at most AUTO_TRAIN_MAX_STEPS). A longer one
-is never trained inside a run, nor replaced by a shorter-trained one: the run is refused with the
-command that makes it (docs/algorithm.md, "ICVF budget").
+the one the project ships under `lwail/bundled/encoders/` if it was trained at that budget, else
+one trained now on the task's random dataset, if that is short (at most AUTO_TRAIN_MAX_STEPS). A
+longer one is never trained inside a run, nor replaced by a shorter-trained one: the run is refused
+with the command that makes it (docs/decisions/icvf-budget.md).
 `none` is the identity (raw states); `pwdice` and `curl` are Table 5's contrastive embeddings
 (`lwail.rl.contrastive`). A path loads any saved phi, the authors' included.
 """
@@ -24,7 +24,7 @@ from torch import Tensor, nn
 from lwail.config import EncoderConfig
 from lwail.data.random import D4RL_SIZE, random_dataset_id
 from lwail.errors import UserError
-from lwail.paths import PROJECT_ROOT, cache_dir
+from lwail.paths import cache_dir, package_file
 from lwail.rl.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pwdice
 from lwail.rl.icvf import (
     CHECKPOINT_EVERY,
@@ -36,7 +36,7 @@ from lwail.rl.icvf import (
 )
 from lwail.tasks import Task
 
-BUNDLED_ENCODERS = PROJECT_ROOT / "encoders"
+BUNDLED_ENCODERS = package_file("bundled", "encoders")
 
 
 class Identity(nn.Module):
@@ -90,10 +90,8 @@ def encoder_provenance(config: EncoderConfig, task: Task) -> dict[str, Any]:
         made = encoder_metadata(path) if path.is_file() else planned
     else:
         path = Path(config.encoder)
-        try:
-            made = encoder_metadata(path)
-        except Exception:  # an unreadable file is refused with its reason when the run loads it
-            made = {}
+        load_encoder(path, task.obs_dim)  # a foreign or broken file is refused before any work
+        made = encoder_metadata(path)
     check = recorded_check(path, task) if path.is_file() else None
     if config.encoder_check == "require" and path.is_file():
         check = check or checked_now(path, task, config.random_dataset_size)
@@ -127,8 +125,8 @@ def checked_now(path: Path, task: Task, dataset_size: int) -> dict[str, Any]:
 
 def icvf_encoder_path(task: Task, steps: int, dataset_size: int, config: ICVFConfig) -> Path:
     """Where `auto` looks: one cached at exactly this budget (the user trained it), else the
-    bundled one (`encoders/<task>-icvf.pt`) if it was trained at this budget, else the cache
-    entry, to be trained."""
+    bundled one (`lwail/bundled/encoders/<task>-icvf.pt`) if it was trained at this budget, else
+    the cache entry, to be trained."""
     cached = icvf_cache_path(task, steps, dataset_size, config)
     bundled = BUNDLED_ENCODERS / f"{task.name}-icvf.pt"
     if cached.is_file() or not bundled.is_file():

@@ -427,6 +427,11 @@ def load_encoder(path: str | os.PathLike[str], obs_dim: int | None = None) -> Ph
             f"{path}: layer shapes {shapes} do not chain; an encoder is Linear(obs, h1)-GELU-"
             "Linear(h1, h2)-GELU (weights (h1, obs), (h2, h1), biases (h1,), (h2,))"
         )
+    if 0 in first + second:  # a 0-unit layer embeds every state as the same point
+        raise UserError(
+            f"{path}: layer shapes {shapes} hold a layer of 0 units; an encoder's layers have "
+            "at least one"
+        )
     hidden, in_dim = (first[0], second[0]), first[1]
     if obs_dim is not None and in_dim != obs_dim:
         raise UserError(

@@ -8,8 +8,9 @@ reports the per-step pseudo-reward at evaluation (Figures 8 and 9).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
@@ -22,6 +23,9 @@ from lwail.rl.contrastive import CURLEncoder
 from lwail.rl.critic import Critic, critic_loss, pseudo_reward
 from lwail.rl.encoders import embed
 from lwail.rl.td3 import Batch
+
+if TYPE_CHECKING:
+    from lwail.envs.maze2d import Layout
 
 TRUE_REWARD = "true_reward"
 """The info key where an env wrapper that replaces the reward keeps the env's own."""
@@ -130,9 +134,12 @@ class WassersteinReward:
         learning_starts: int,
         device: torch.device | str,
         generator: torch.Generator,
+        maze: Layout | None = None,
     ) -> None:
         self.encoder = encoder
         self.config = config
+        self.maze = maze
+        """A maze2d task's layout: `save` then also writes the heat map's values."""
         self.learning_starts = learning_starts
         self.generator = generator
         self.critic = Critic(encoder.dim, config.hidden, config.input_form).to(device)
@@ -241,9 +248,25 @@ class WassersteinReward:
             self.online_encoder.load_training_state(state["encoder"])
 
     def save(self, out: Path) -> None:
-        """The final critic as `out/critic.pt` (a state dict; the report's heat map reads it)."""
+        """The final critic as `out/critic.pt` (a state dict); on a maze2d task also what the
+        report's heat map draws, `out/HEATMAP_FILE` (`save_heatmap`): the critic's values on
+        the map's grid, computed here because they need the run's encoder, which a clone of
+        the repository may not hold, and the expert pairs."""
         state = self.critic.state_dict()
         write_with(out / "critic.pt", lambda tmp: torch.save(state, tmp))
+        if self.maze is not None:
+            expert = (self.expert_obs.cpu().numpy(), self.expert_next_obs.cpu().numpy())
+            save_heatmap(out / HEATMAP_FILE, self.maze, self.at_rest_rewards, *expert)
+
+    def at_rest_rewards(self, points: np.ndarray) -> np.ndarray:
+        """(N,) pseudo-rewards of a ball at rest at each (x, y) of `points` (N, 2): the pair
+        s = s' = (x, y, 0, 0), so that the reward varies with position alone."""
+        device = self.expert_obs.device
+        obs = torch.zeros(len(points), self.expert_obs.shape[1], device=device)
+        obs[:, :2] = torch.as_tensor(points, dtype=torch.float32, device=device)
+        phi = embed(self.encoder, obs)
+        with torch.no_grad():
+            return pseudo_reward(self.critic, phi, phi).cpu().numpy()
 
     def evaluation_stats(self, obs: Tensor, next_obs: Tensor) -> dict[str, float]:
         with torch.no_grad():
@@ -253,3 +276,43 @@ class WassersteinReward:
             "pseudo_reward": torch.sigmoid(-f).mean().item(),
             "pseudo_reward_raw": (-f).mean().item(),
         }
+
+
+HEATMAP_FILE = "heatmap.npz"
+SAVED_EXPERT_PAIRS = 10_000
+"""The most expert pairs the heat map's file keeps to draw the expert's path (1 maze2d
+trajectory has at most 800)."""
+
+
+def save_heatmap(
+    path: Path,
+    maze: Layout,
+    reward: Callable[[np.ndarray], np.ndarray],
+    expert_obs: np.ndarray,
+    expert_next_obs: np.ndarray,
+) -> None:
+    """The section 4.1 heat map's data, atomically, as an npz: `reward` (N,), the values of
+    `reward(points (N, 2)) -> (N,)` at `points` (N, 2), the points of `maze_grid(maze)`, with
+    `walls` (N,), `per_cell` and `maze` (the layout's name); and the expert pairs the critic
+    was trained against, `expert_obs` and `expert_next_obs` (M, 4), the first
+    SAVED_EXPERT_PAIRS of `expert_pairs` (their number), to draw the expert's path."""
+    from lwail.envs.maze2d import HEATMAP_PER_CELL, maze_grid
+
+    points, walls, _ = maze_grid(maze, HEATMAP_PER_CELL)
+    arrays = {
+        "points": points,
+        "reward": np.asarray(reward(points), dtype=np.float64),
+        "walls": walls,
+        "per_cell": np.array(HEATMAP_PER_CELL),
+        "maze": np.array(maze.name),
+        "expert_obs": np.asarray(expert_obs[:SAVED_EXPERT_PAIRS], dtype=np.float32),
+        "expert_next_obs": np.asarray(expert_next_obs[:SAVED_EXPERT_PAIRS], dtype=np.float32),
+        "expert_pairs": np.array(len(expert_obs)),
+    }
+    # through a file object: np.savez would append ".npz" to the temporary file's name
+    write_with(path, lambda tmp: _savez(tmp, arrays))
+
+
+def _savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    with path.open("wb") as file:
+        np.savez(file, **arrays)

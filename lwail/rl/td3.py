@@ -7,6 +7,8 @@ Reused by LWAIL (on the pseudo-reward), by the TD3 baselines (true and sigmoid r
 from __future__ import annotations
 
 import copy
+import itertools
+import math
 import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -374,8 +376,54 @@ def load_actor(path: str | os.PathLike[str]) -> tuple[Actor, dict[str, Any]]:
         raise UserError(f"cannot read policy {path}: {first_line(exc)}") from None
     if not isinstance(payload, dict) or payload.get("kind") != ACTOR_KIND:
         raise UserError(f"{path} is not an lwail TD3 actor (saved by `lwail expert train`)")
-    actor = Actor(
-        payload["obs_dim"], payload["act_dim"], payload["max_action"], tuple(payload["hidden"])
+    missing = [key for key in ACTOR_FIELDS if key not in payload]
+    if missing:
+        raise UserError(
+            f"{path} is an lwail TD3 actor without {', '.join(missing)} (cut short or edited); "
+            "save it again with `lwail expert train`"
+        )
+    obs_dim, act_dim, hidden = payload["obs_dim"], payload["act_dim"], payload["hidden"]
+    sizes = [obs_dim, act_dim, *hidden] if isinstance(hidden, list | tuple) else [hidden]
+    bound = payload["max_action"]
+    if (
+        not all(isinstance(n, int) and n > 0 for n in sizes)
+        or not (isinstance(bound, int | float) and math.isfinite(bound) and bound > 0)
+        or not isinstance(payload["metadata"], dict)
+    ):
+        raise UserError(
+            f"{path}: obs_dim {obs_dim!r}, act_dim {act_dim!r}, hidden {hidden!r} and "
+            f"max_action {bound!r} are not an actor's (positive integers, a positive bound)"
+        )
+    # checked before an actor is built: the file's sizes must not decide what is allocated
+    needed = actor_shapes(obs_dim, act_dim, tuple(hidden))
+    state = payload["state_dict"]
+    found = (
+        {key: tuple(value.shape) for key, value in state.items() if isinstance(value, Tensor)}
+        if isinstance(state, dict)
+        else {}
     )
-    actor.load_state_dict(payload["state_dict"])
+    wrong = sorted(key for key in needed.keys() | found.keys() if needed.get(key) != found.get(key))
+    if wrong:
+        key = wrong[0]
+        raise UserError(
+            f"{path}: {key} is {found.get(key, 'missing')}; an actor from {obs_dim}-dim "
+            f"observations through hidden {tuple(hidden)} to {act_dim}-dim actions needs "
+            f"{needed.get(key, 'no such weights')}"
+        )
+    actor = Actor(obs_dim, act_dim, float(bound), tuple(hidden))
+    actor.load_state_dict(state)
     return actor.eval(), dict(payload["metadata"])
+
+
+ACTOR_FIELDS = ("obs_dim", "act_dim", "max_action", "hidden", "metadata", "state_dict")
+"""What `save_actor` writes besides its kind."""
+
+
+def actor_shapes(obs_dim: int, act_dim: int, hidden: tuple[int, ...]) -> dict[str, tuple[int, ...]]:
+    """The weight shapes of `Actor(obs_dim, act_dim, _, hidden)`, by state-dict key."""
+    dims = (obs_dim, *hidden, act_dim)
+    shapes: dict[str, tuple[int, ...]] = {}
+    for i, (inputs, outputs) in enumerate(itertools.pairwise(dims)):
+        shapes[f"net.{2 * i}.weight"] = (outputs, inputs)
+        shapes[f"net.{2 * i}.bias"] = (outputs,)
+    return shapes
