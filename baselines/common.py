@@ -12,7 +12,7 @@ import numbers
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -25,6 +25,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from torch import Tensor, nn
 
+from lwail.bounds import DISCOUNT, NON_NEGATIVE, POSITIVE, PROBABILITY, FieldBounds, ScaleBudgets
 from lwail.errors import UserError
 from lwail.experiments.checkpoint import load_checkpoint, save_checkpoint
 from lwail.rl.buffer import ReplayBuffer
@@ -87,6 +88,22 @@ class PPOConfig:
     activation: Activation | None = None
     normalize_obs: bool | None = None
     """Normalize observations with imitation's NormalizeFeaturesExtractor(RunningNorm)."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "smoke": {"n_envs": 2, "rollout_steps": 250, "batch_size": 50, "n_epochs": 2},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(
+            (
+                "n_envs", "rollout_steps", "batch_size", "n_epochs", "learning_rate",
+                "clip_range", "max_grad_norm", "net_arch",
+            ),
+            POSITIVE,
+        ),
+        "gamma": DISCOUNT,
+        "gae_lambda": PROBABILITY,
+        **dict.fromkeys(("ent_coef", "vf_coef"), NON_NEGATIVE),
+    }  # fmt: skip
 
     @property
     def n_steps(self) -> int:

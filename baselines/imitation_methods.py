@@ -69,7 +69,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import imitation
@@ -107,6 +107,7 @@ from baselines.common import (
     ppo_state,
     restore_ppo,
 )
+from lwail.bounds import BUDGET, NON_NEGATIVE, POSITIVE, FieldBounds, ScaleBudgets
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demonstrations import expert_dataset_id, select_trajectories
 from lwail.data.store import load_episodes
@@ -214,6 +215,17 @@ class BCConfig(RunConfig):
     """Batches between BC's loss logs (imitation's `log_interval`, its benchmarks' 500). Logging
     only: training is the same."""
 
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "demo": {"n_batches": 5_000},
+        "smoke": {"batch_size": 16, "n_batches": 200, "log_every": 100},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(
+            ("batch_size", "lr", "net_arch", "n_epochs", "n_batches", "log_every"), POSITIVE
+        ),
+        **dict.fromkeys(("l2_weight", "ent_weight"), NON_NEGATIVE),
+    }
+
 
 @dataclass(frozen=True)
 class AdversarialConfig(RunConfig):
@@ -230,6 +242,18 @@ class AdversarialConfig(RunConfig):
     n_disc_updates_per_round: int | None = None
     normalize_reward: bool | None = None
     """Wrap the reward net in NormalizedRewardNet(RunningNorm) (every tuned file)."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "smoke": {
+            "demo_batch_size": 32,
+            "gen_replay_buffer_capacity": 250,
+            "n_disc_updates_per_round": 2,
+        },
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(("demo_batch_size", "n_disc_updates_per_round"), POSITIVE),
+        "gen_replay_buffer_capacity": BUDGET,
+    }
 
 
 @dataclass(frozen=True)

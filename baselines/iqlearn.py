@@ -34,7 +34,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -42,6 +42,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from baselines.common import draw_indices
+from lwail.bounds import BUDGET, DISCOUNT, FINITE, POSITIVE, FieldBounds, ScaleBudgets
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demonstrations import demonstrations_for
 from lwail.errors import UserError
@@ -97,6 +98,22 @@ class IQLearnConfig(RunConfig):
     expert_actions: bool = True
     """False: state-only, the policy's actions at the expert states (only_expert_states)."""
     log_std_bounds: tuple[float, float] = (-5.0, 2.0)
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "smoke": {"batch_size": 16, "learning_starts": 500},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(
+            (
+                "hidden", "batch_size", "critic_lr", "actor_lr", "temperature", "chi2_alpha",
+                "learning_starts",
+            ),
+            POSITIVE,
+        ),
+        **dict.fromkeys(("gamma", "tau"), DISCOUNT),
+        "buffer_size": BUDGET,
+        "log_std_bounds": FINITE,
+    }  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -54,6 +54,7 @@ from baselines.common import (
     save_ppo_checkpoint,
 )
 from lwail.algorithm import wasserstein_reward
+from lwail.bounds import POSITIVE, FieldBounds, ScaleBudgets
 from lwail.config import CriticConfig, EncoderConfig, RunConfig
 from lwail.errors import UserError
 from lwail.methods import Method
@@ -77,6 +78,9 @@ class LWAILPPOConfig(RunConfig, EncoderConfig):
     ppo: PPOConfig = field(default_factory=lambda: SB3_PPO)
     """SB3 2.9's PPO defaults (the paper gives none): 2048 steps, minibatch 64, 10 epochs,
     lr 3e-4, gamma 0.99, GAE 0.95, clip 0.2, 64-64 tanh, one env."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {"smoke": {"critic_starts": 500}}
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {"critic_starts": POSITIVE}
 
 
 class PseudoRewardVecEnv(TransitionVecEnv):

@@ -61,7 +61,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -69,6 +69,16 @@ import torch
 
 from baselines.common import draw_indices
 from baselines.sac import SAC
+from lwail.bounds import (
+    BUDGET,
+    DISCOUNT,
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    Bound,
+    FieldBounds,
+    ScaleBudgets,
+)
 from lwail.config import OffPolicyConfig, RunConfig, to_dict
 from lwail.data.demonstrations import Demonstrations, demonstrations_for
 from lwail.errors import UserError
@@ -102,6 +112,8 @@ class PWILRewardConfig:
     """What an atom is: the state-action pair (PWIL's paper, Kaixhin's state_only false) or the
     state."""
 
+    FIELD_BOUNDS: ClassVar[FieldBounds] = dict.fromkeys(("alpha", "beta"), POSITIVE)
+
 
 @dataclass(frozen=True)
 class PWILConfig(RunConfig, PWILRewardConfig):
@@ -134,6 +146,24 @@ class PWILConfig(RunConfig, PWILRewardConfig):
     learning_starts: int = 10_000
     """SAC updates (one per env step) begin once this many transitions are stored (Kaixhin's
     training.start)."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "smoke": {"batch_size": 16, "start_steps": 500, "learning_starts": 500},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        "expert_fraction": Bound(0, 1, open_high=True),
+        **dict.fromkeys(
+            (
+                "batch_size", "hidden", "actor_lr", "critic_lr", "temperature_lr",
+                "initial_temperature", "learning_starts",
+            ),
+            POSITIVE,
+        ),
+        **dict.fromkeys(("target_entropy", "log_std_bounds"), FINITE),
+        **dict.fromkeys(("gamma", "tau"), DISCOUNT),
+        "buffer_size": BUDGET,
+        "start_steps": NON_NEGATIVE,
+    }  # fmt: skip
 
 
 @dataclass(frozen=True)

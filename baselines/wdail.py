@@ -51,7 +51,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -75,6 +75,7 @@ from baselines.common import (
     resume_ppo_run,
     save_ppo_checkpoint,
 )
+from lwail.bounds import NON_NEGATIVE, POSITIVE, FieldBounds, ScaleBudgets
 from lwail.config import EncoderConfig, RunConfig
 from lwail.data.demonstrations import Demonstrations, demonstrations_for
 from lwail.errors import UserError
@@ -118,6 +119,14 @@ class WDAILCriticConfig:
     input: CriticInput = "state-action"
     """'state-action': D(s, a), WDAIL's; 'state-pair': D(s, s'), state-only as LWAIL."""
 
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "smoke": {"batch_size": 32, "steps": 2, "warmup_steps": 5, "warmup_rollouts": 1},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(("hidden", "lr", "batch_size", "steps", "warmup_steps"), POSITIVE),
+        **dict.fromkeys(("gp_coef", "warmup_rollouts"), NON_NEGATIVE),
+    }
+
 
 @dataclass(frozen=True)
 class WDAILConfig(RunConfig):
@@ -137,6 +146,9 @@ class WDAILConfig(RunConfig):
     reward_form: RewardForm = "exp"
     """The reward from D: 'exp' exp(D) (the release's reward_type 0), 'sigmoid', 'identity'
     (D itself) or 'softplus' (-log(1 - sigmoid(D)))."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {"smoke": {"freeze_obs_norm_after": 2}}
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {"freeze_obs_norm_after": NON_NEGATIVE}
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 authors=$1
 shift
 tasks=${*:-hopper halfcheetah walker2d}
-work=.cache/calibration out=encoders/calibration
+work=.cache/calibration out=lwail/bundled/encoders/calibration
 mkdir -p "$work" "$out"
 export OMP_NUM_THREADS=1
 for task in $tasks; do

@@ -18,7 +18,8 @@ COLUMNS = (
     "effective_rank",
     "saturated_over_expert",
 )
-KINDS = {"authors": "authors' released", "20k": "ours, 20k steps", "40k": "ours, 40k steps",
+KINDS = {"authors": "authors' released", "200k": "ours, 200k steps (bundled)",
+         "20k": "ours, 20k steps", "40k": "ours, 40k steps",
          "init": "untrained (init, seed 0)"}  # fmt: skip
 BEGIN, END = "<!-- calibration table: python bench/encoder_table.py -->", "<!-- end of table -->"
 

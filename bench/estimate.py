@@ -1,7 +1,8 @@
 """What each paper suite costs at paper scale on CPU, extrapolated from measured quick runs.
 
 Each row's method is priced by the wall time of a measured quick-scale Hopper run (the committed
-`results/quick/<method>/hopper/seed0/status.json`) times paper steps / quick steps; a method
+`results/quick/<method>/hopper/seed0/status.json`, or LWAIL's in `results/checks/icvf-20k/`:
+its encoder's quality does not change what a step costs) times paper steps / quick steps; a method
 with no quick run of its own is priced as the measured one it shares its loop with (PROXY).
 Methods on ICVF also need one ICVF per task at its paper budget (200k-600k steps), priced from
 the quick ICVF log. Other tasks are priced as Hopper (their env steps cost about the same
@@ -19,11 +20,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from lwail.config import SCALES, LWAILConfig  # noqa: E402
+from lwail.config import LWAILConfig, scaled  # noqa: E402
 from lwail.experiments.suites import load_suite, suite_names  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
 
-QUICK = ROOT / "results" / "quick"
+QUICK = (ROOT / "results" / "quick", ROOT / "results" / "checks" / "icvf-20k")
 PROXY = {
     "lwail-pwdice": "lwail",
     "lwail-curl": "lwail",
@@ -41,7 +42,8 @@ ON_ICVF = {"lwail", "lwail-ppo", "wdail-icvf", "iqlearn-icvf", "gail-icvf"}
 
 def quick_hours(method: str) -> float:
     measured = PROXY.get(method, method)
-    status = json.loads((QUICK / measured / "hopper" / "seed0" / "status.json").read_text())
+    paths = (folder / measured / "hopper" / "seed0" / "status.json" for folder in QUICK)
+    status = json.loads(next(path for path in paths if path.is_file()).read_text())
     return status["wall_time_s"] / 3600
 
 
@@ -53,7 +55,7 @@ def icvf_hours(task: str) -> float:
 
 
 def main() -> int:
-    factor = LWAILConfig().total_steps / SCALES["quick"]["total_steps"]
+    factor = LWAILConfig().total_steps / scaled(LWAILConfig(), "quick").total_steps
     print("| suite | runs | CPU-hours (1 thread per run) | days on 2 cores |")
     print("| --- | --- | --- | --- |")
     for name in suite_names():

@@ -237,19 +237,17 @@ def cmd_expert_train(args: argparse.Namespace) -> int:
 
 
 def cmd_icvf_train(args: argparse.Namespace) -> int:
-    from lwail.config import SCALES, LWAILConfig, check_icvf_dataset, scaled
+    from lwail.config import LWAILConfig, check_icvf_dataset, scaled
     from lwail.io import check_writable_file
     from lwail.memory import check_fits, icvf_parts
-    from lwail.rl.encoders import icvf_cache_path, icvf_steps, train_task_encoder
+    from lwail.rl.encoders import checked_now, icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.tasks import get_task
 
     task = get_task(args.task)
     device = resolve_device(args.device)
     config = scaled(LWAILConfig(), args.scale)
     steps = args.steps or icvf_steps(config, task)
-    size = args.dataset_size or SCALES[args.scale].get(
-        "random_dataset_size", config.random_dataset_size
-    )
+    size = args.dataset_size or config.random_dataset_size
     out = Path(args.out) if args.out else icvf_cache_path(task, steps, size, config.icvf)
     check_icvf_dataset(size, config.icvf, "--dataset-size")
     check_fits(f"ICVF on {size} random transitions", icvf_parts(task, size), device)
@@ -268,6 +266,8 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
         checkpoint_every=args.checkpoint_every,
     )
     print(f"encoder saved: {out}")
+    if args.check:  # what a run on it will ask first: is it a trained embedding?
+        print(check_table(checked_now(out, task, size)))
     return 0
 
 
@@ -511,6 +511,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=path_text, help="where to save phi (default: the cache `auto` reads)"
     )
     icvf_train.add_argument("--force", action="store_true", help="replace an existing phi file")
+    icvf_train.add_argument(
+        "--no-check",
+        dest="check",
+        action="store_false",
+        help="skip the encoder check at the end (by default it runs, as `lwail icvf check`, and "
+        "its record is written beside the encoder)",
+    )
     icvf_train.add_argument(
         "--checkpoint-every",
         type=budget,

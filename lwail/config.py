@@ -5,25 +5,40 @@ A scale changes budgets (steps, evaluation episodes, pretraining lengths), never
 `demo` what `make demo` trains in a few minutes (learning starts, far from the paper's scores).
 `smoke` is for tests: it also shortens the warm-up and the critic schedule so that every phase
 of the loop runs within seconds. It exercises code paths and learns nothing.
+
+Each config class declares its own fields' budgets at each scale (`SCALE_BUDGETS`) and their
+ranges (`FIELD_BOUNDS`, from the shared ones of `lwail.bounds`), its subclasses and nested
+configs theirs; `scaled` and `check_bounds` read them from the config they are given. A method
+is then its own module and a suite row: this one names no baseline's field.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
+from lwail.bounds import (
+    BUDGET,
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    Bound,
+    FieldBounds,
+    ScaleBudgets,
+)
 from lwail.errors import UserError, choose
 from lwail.memory import check_run
-from lwail.parsing import DEVICE, MAX_BUDGET, MAX_SEED
+from lwail.parsing import DEVICE, MAX_SEED
 from lwail.rl.contrastive import CURLConfig, PWDICEConfig
 from lwail.rl.critic import InputForm
 from lwail.rl.icvf import ICVFConfig
 from lwail.rl.td3 import TD3Config
 
-Scale = Literal["paper", "quick", "demo", "smoke"]
+SCALES = ("paper", "quick", "demo", "smoke")
+"""`paper` is every config's defaults; the others apply what the config classes declare for
+them in their `SCALE_BUDGETS`."""
 
 COMPILE_MIN_UPDATES = 50_000
 """`compile="auto"` compiles the runs of TD3 learners that make at least this many updates:
@@ -54,6 +69,24 @@ class RunConfig:
     subsample: int = 1
     """Keep one expert pair in every `subsample` (Table 6 uses 10)."""
 
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "quick": {"total_steps": 200_000},
+        "demo": {"total_steps": 30_000, "eval_every": 3_000, "eval_episodes": 5},
+        "smoke": {"total_steps": 1500, "eval_every": 500, "eval_episodes": 2},
+    }
+    """What each scale but paper sets of this class's fields; a subclass or nested config lists
+    its own fields' in its own table (`scaled` merges them)."""
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        "seed": Bound(0, MAX_SEED),
+        "total_steps": BUDGET,
+        **dict.fromkeys(
+            ("eval_every", "eval_episodes", "num_trajectories", "trajectory_pool", "subsample"),
+            POSITIVE,
+        ),
+    }
+    """The range of each numeric field of this class; a subclass or nested config lists its own
+    fields' (`check_bounds`)."""
+
 
 @dataclass(frozen=True)
 class CriticConfig:
@@ -71,6 +104,14 @@ class CriticConfig:
     input_form: InputForm = "concat"
     """'concat': (phi(s), phi(s')), the paper; 'difference': (phi(s), phi(s') - phi(s)), the
     release's main runs."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "smoke": {"update_every": 500, "pretrain_steps": 20},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(("hidden", "lr", "update_every"), POSITIVE),
+        **dict.fromkeys(("gp_coef", "update_steps", "pretrain_steps"), NON_NEGATIVE),
+    }
 
 
 @dataclass(frozen=True)
@@ -91,6 +132,14 @@ class OffPolicyConfig(RunConfig):
     float32, the paper's; 'high' uses TF32 on GPUs that have it; 'medium' also rounds the
     products to bfloat16 (float32 sums) on CPUs with AMX or AVX512-BF16, about 3x faster
     256-wide matmuls. Opt-in: results then differ beyond float tolerance (`make bench`)."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "smoke": {"start_steps": 500, "learning_starts": 500},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        "start_steps": NON_NEGATIVE,
+        "learning_starts": POSITIVE,
+    }
 
 
 @dataclass(frozen=True)
@@ -117,6 +166,15 @@ class EncoderConfig:
     curl: CURLConfig = field(default_factory=CURLConfig)
     """CURL's embedding, trained online during RL (Table 5)."""
 
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        # a 2000-step ICVF: not a trained embedding, and said so
+        "demo": {"icvf_steps": 2_000, "random_dataset_size": 50_000, "encoder_check": "record"},
+        "smoke": {"icvf_steps": 100, "random_dataset_size": 3000, "encoder_check": "record"},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = dict.fromkeys(
+        ("icvf_steps", "random_dataset_size"), BUDGET
+    )
+
 
 @dataclass(frozen=True)
 class LWAILConfig(OffPolicyConfig, EncoderConfig):
@@ -126,51 +184,6 @@ class LWAILConfig(OffPolicyConfig, EncoderConfig):
     cache_embeddings: bool = True
     """Keep phi(s), phi(s') of every stored transition (frozen encoders; 2 x 256 floats per
     transition) so that a replay batch is scored without re-encoding it."""
-
-
-SCALES: dict[str, dict[str, Any]] = {
-    "paper": {},
-    "quick": {"total_steps": 200_000, "pwdice.epochs": 20},
-    "demo": {
-        "total_steps": 30_000,
-        "eval_every": 3_000,
-        "eval_episodes": 5,
-        "icvf_steps": 2_000,
-        "random_dataset_size": 50_000,
-        "pwdice.epochs": 1,
-        "n_batches": 5_000,
-        "encoder_check": "record",  # a 2000-step ICVF: not a trained embedding, and said so
-    },
-    "smoke": {
-        "encoder_check": "record",
-        "total_steps": 1500,
-        "eval_every": 500,
-        "eval_episodes": 2,
-        "start_steps": 500,
-        "learning_starts": 500,
-        "critic.update_every": 500,
-        "critic.pretrain_steps": 20,
-        "icvf_steps": 100,
-        "pwdice.epochs": 1,
-        "random_dataset_size": 3000,
-        "critic_starts": 500,
-        "ppo.n_envs": 2,
-        "ppo.rollout_steps": 250,
-        "ppo.batch_size": 50,
-        "ppo.n_epochs": 2,
-        "demo_batch_size": 32,
-        "gen_replay_buffer_capacity": 250,
-        "n_disc_updates_per_round": 2,
-        "batch_size": 16,
-        "n_batches": 200,
-        "log_every": 100,
-        "critic.batch_size": 32,
-        "critic.steps": 2,
-        "critic.warmup_steps": 5,
-        "critic.warmup_rollouts": 1,
-        "freeze_obs_norm_after": 2,
-    },
-}
 
 
 def with_overrides(config: Any, overrides: dict[str, Any]) -> Any:
@@ -201,10 +214,49 @@ def with_overrides(config: Any, overrides: dict[str, Any]) -> Any:
 
 def scaled(config: Any, scale: str) -> Any:
     """The config with the scale's budgets applied and `scale` recorded."""
-    choose("scale", scale, tuple(SCALES))
-    # a scale lists the budgets of every method; this config takes those it has
-    budgets = {k: v for k, v in SCALES[scale].items() if has_field(config, k)}
-    return with_overrides(config, {**budgets, "scale": scale})
+    choose("scale", scale, SCALES)
+    return with_overrides(config, {**scale_budgets(config, scale), "scale": scale})
+
+
+def scale_budgets(config: Any, scale: str, prefix: str = "") -> dict[str, Any]:
+    """Dotted key -> value of every budget `scale` sets in `config` and in the configs nested
+    in it, as each one's class declares them; an outer class's dotted entry wins over the
+    nested class's own."""
+    found: dict[str, Any] = {}
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if dataclasses.is_dataclass(value):
+            found |= scale_budgets(value, scale, f"{prefix}{f.name}.")
+    return found | {prefix + key: value for key, value in own_budgets(config, scale).items()}
+
+
+def own_budgets(config: Any, scale: str) -> dict[str, Any]:
+    """The budgets the class of `config` and its bases declare for `scale`, a subclass's over
+    its bases'. A table naming a field the config lacks, or a scale that has no budgets, is
+    refused: skipped, it would leave a budget at the paper's without a word."""
+    budgets: dict[str, Any] = {}
+    for table in declared(type(config), "SCALE_BUDGETS"):
+        for name in table:
+            if name not in SCALES[1:]:
+                raise UserError(
+                    f"{type(config).__name__}'s SCALE_BUDGETS name the scale {name!r}; "
+                    f"the scales with budgets: {', '.join(SCALES[1:])} (paper is the defaults)"
+                )
+        budgets |= table.get(scale, {})
+    for key in budgets:
+        if not has_field(config, key):
+            raise UserError(
+                f"{type(config).__name__}'s {scale} scale sets {key!r}, which is not one of its "
+                f"fields; its {scale} keys: {', '.join(sorted(budgets))}"
+            )
+    return budgets
+
+
+def declared(config_class: type, table: str) -> list[dict[str, Any]]:
+    """The `table` (SCALE_BUDGETS, FIELD_BOUNDS) of `config_class` and of each base declaring
+    one, bases first: each class lists its own fields, and merged in this order a subclass's
+    entries win."""
+    return [vars(cls)[table] for cls in reversed(config_class.__mro__) if table in vars(cls)]
 
 
 def has_field(config: Any, key: str) -> bool:
@@ -218,100 +270,19 @@ def has_field(config: Any, key: str) -> bool:
     return True
 
 
-@dataclass(frozen=True)
-class Bound:
-    """The values a numeric config field may take: finite numbers from `low` to `high`, each
-    end included unless `open_low` / `open_high` says otherwise."""
-
-    low: float = -math.inf
-    high: float = math.inf
-    open_low: bool = False
-    open_high: bool = False
-
-    def admits(self, value: float) -> bool:
-        if isinstance(value, float) and not math.isfinite(value):
-            return False
-        above = value > self.low if self.open_low else value >= self.low
-        below = value < self.high if self.open_high else value <= self.high
-        return above and below
-
-    def describe(self, integer: bool) -> str:
-        """E.g. 'a positive integer', 'a number in (0, 1]', for the error message."""
-        kind = "an integer" if integer else "a number"
-        if self.high < math.inf:
-            low, high = "(["[not self.open_low], ")]"[not self.open_high]
-            return f"{kind} in {low}{_number(self.low)}, {_number(self.high)}{high}"
-        if self.low == -math.inf:
-            return "a finite number"
-        if self.low == 0 and self.open_low:
-            return "a positive integer" if integer else "a finite number > 0"
-        return f"{kind} {'>' if self.open_low else '>='} {_number(self.low)}"
+def field_bounds(config_class: type) -> FieldBounds:
+    """The range of each numeric field of `config_class`, as it and its bases declare them."""
+    bounds: FieldBounds = {}
+    for table in declared(config_class, "FIELD_BOUNDS"):
+        bounds |= table
+    return bounds
 
 
-def _number(value: float) -> str:
-    return str(int(value)) if float(value).is_integer() else f"{value:g}"
-
-
-POSITIVE = Bound(0, open_low=True)
-NON_NEGATIVE = Bound(0)
-DISCOUNT = Bound(0, 1, open_low=True)
-PROBABILITY = Bound(0, 1)
-BUDGET = Bound(1, MAX_BUDGET)
-
-FIELD_BOUNDS: dict[str, Bound] = {
-    # a buffer past the largest budget is never filled: a mistyped size is refused, not capped
-    **dict.fromkeys(
-        ("total_steps", "icvf_steps", "random_dataset_size", "buffer_size",
-         "gen_replay_buffer_capacity"),
-        BUDGET,
-    ),
-    "seed": Bound(0, MAX_SEED),
-    # sizes, counts, schedules (a tuple field's bound holds for each of its entries)
-    **dict.fromkeys(
-        (
-            "eval_every", "eval_episodes", "subsample", "num_trajectories", "trajectory_pool",
-            "learning_starts", "critic_starts", "batch_size", "demo_batch_size",
-            "policy_delay", "update_every", "steps",
-            "warmup_steps", "n_disc_updates_per_round", "n_epochs", "n_batches", "epochs",
-            "n_envs", "rollout_steps", "log_every", "ensemble", "dim", "hidden", "net_arch",
-        ),
-        POSITIVE,
-    ),
-    **dict.fromkeys(
-        (
-            "start_steps", "pretrain_steps", "update_steps", "warmup_rollouts",
-            "freeze_obs_norm_after",
-        ),
-        NON_NEGATIVE,
-    ),
-    # rates, scales and coefficients
-    **dict.fromkeys(("lr", "actor_lr", "critic_lr", "learning_rate", "temperature_lr"), POSITIVE),
-    **dict.fromkeys(
-        ("temperature", "initial_temperature", "chi2_alpha", "alpha", "beta", "clip_range",
-         "max_grad_norm", "grad_clip"),
-        POSITIVE,
-    ),
-    **dict.fromkeys(
-        ("policy_noise", "noise_clip", "exploration_noise", "noise_std", "gp_coef", "ent_coef",
-         "vf_coef", "ent_weight", "l2_weight"),
-        NON_NEGATIVE,
-    ),
-    **dict.fromkeys(("gamma", "tau", "key_tau"), DISCOUNT),
-    **dict.fromkeys(
-        ("gae_lambda", "p_current_goal", "p_trajectory_goal", "p_random_goal", "p_same_goal"),
-        PROBABILITY,
-    ),
-    "expectile": Bound(0, 1, open_low=True, open_high=True),
-    "expert_fraction": Bound(0, 1, open_high=True),
-    **dict.fromkeys(("log_std_bounds", "target_entropy"), Bound()),
-}  # fmt: skip
-"""The range of every numeric config field of every method, by field name wherever it sits
-(`td3.gamma` and `ppo.gamma` alike); tests/test_bad_input.py checks that none is missing."""
-
-
-def numeric_fields(config: Any, prefix: str = "") -> list[tuple[str, str, Any]]:
-    """(dotted key, field name, value) of every numeric field of `config` and of the configs
-    nested in it, tuples of numbers included; bools, strings and None are not numeric."""
+def numeric_fields(config: Any, prefix: str = "") -> list[tuple[str, Bound, Any]]:
+    """(dotted key, declared range, value) of every numeric field of `config` and of the configs
+    nested in it, tuples of numbers included; bools, strings and None are not numeric. A field
+    its class gives no range may hold any finite number."""
+    bounds = field_bounds(type(config))
     found = []
     for f in dataclasses.fields(config):
         value = getattr(config, f.name)
@@ -320,7 +291,7 @@ def numeric_fields(config: Any, prefix: str = "") -> list[tuple[str, str, Any]]:
         elif _is_number(value) or (
             isinstance(value, tuple) and value and all(_is_number(v) for v in value)
         ):
-            found.append((f"{prefix}{f.name}", f.name, value))
+            found.append((f"{prefix}{f.name}", bounds.get(f.name, FINITE), value))
     return found
 
 
@@ -329,10 +300,9 @@ def _is_number(value: Any) -> bool:
 
 
 def check_bounds(config: Any) -> None:
-    """Refuse a numeric field outside its FIELD_BOUNDS range (or any non-finite one), naming the
-    field, its range and the value."""
-    for key, name, value in numeric_fields(config):
-        bound = FIELD_BOUNDS.get(name, Bound())
+    """Refuse a numeric field outside the range its class declares (or any non-finite one),
+    naming the field, its range and the value."""
+    for key, bound, value in numeric_fields(config):
         for number in value if isinstance(value, tuple) else (value,):
             if not bound.admits(number):
                 integer = isinstance(number, int)

@@ -21,7 +21,7 @@ import torch
 from helpers import d4rl_arrays, run_cli
 
 import lwail.runs
-from lwail.config import FIELD_BOUNDS
+from lwail.config import field_bounds
 from lwail.data import store
 from lwail.data.random import collect_random
 from lwail.data.store import load_episodes, local_dataset_ids
@@ -114,27 +114,50 @@ def test_bad_input_is_one_line_exit_2_and_no_run_folder(
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing else either
 
 
+def numeric(hint: typing.Any) -> bool:
+    if typing.get_origin(hint) in (typing.Union, types.UnionType, tuple):
+        return any(numeric(h) for h in typing.get_args(hint) if h is not Ellipsis)
+    return hint in (int, float)
+
+
+def config_classes(cls: type) -> set[type]:
+    """`cls`, its dataclass bases and the config classes nested in any of them."""
+    found = {base for base in cls.__mro__ if dataclasses.is_dataclass(base)}
+    for klass in tuple(found):
+        hints = typing.get_type_hints(klass)
+        for f in dataclasses.fields(klass):
+            if dataclasses.is_dataclass(hints[f.name]):
+                found |= config_classes(hints[f.name])
+    return found
+
+
+def method_config_classes() -> set[type]:
+    return set().union(*(config_classes(m.config_class) for m in all_methods().values()))
+
+
 def test_every_numeric_config_field_has_a_range():
-    """A new field of any method's config (or of a config nested in one) needs its range in
-    FIELD_BOUNDS, which `lwail.config.validate` checks before anything is written."""
+    """A new field of any method's config (or of a config nested in one) needs its range in its
+    class's FIELD_BOUNDS, which `lwail.config.validate` checks before anything is written."""
+    missing = {
+        f"{cls.__name__}.{f.name}"
+        for cls in method_config_classes()
+        for f in dataclasses.fields(cls)
+        if numeric(typing.get_type_hints(cls)[f.name]) and f.name not in field_bounds(cls)
+    }
+    assert missing == set()
 
-    def numeric(hint: typing.Any) -> bool:
-        if typing.get_origin(hint) in (typing.Union, types.UnionType, tuple):
-            return any(numeric(h) for h in typing.get_args(hint) if h is not Ellipsis)
-        return hint in (int, float)
 
-    def missing(cls: type, prefix: str = "") -> set[str]:
-        hints = typing.get_type_hints(cls)
-        found = set()
-        for f in dataclasses.fields(cls):
-            hint = hints[f.name]
-            if dataclasses.is_dataclass(hint):
-                found |= missing(hint, f"{prefix}{f.name}.")
-            elif numeric(hint) and f.name not in FIELD_BOUNDS:
-                found.add(f"{cls.__name__}.{prefix}{f.name}")
-        return found
-
-    assert set().union(*(missing(m.config_class) for m in all_methods().values())) == set()
+def test_every_declared_range_is_of_a_numeric_field_of_its_class():
+    """A class bounds its own fields: a range for a field it lacks (a typo, a removed field)
+    would bound nothing."""
+    stray = {
+        f"{cls.__name__}.{name}"
+        for cls in method_config_classes()
+        for name in vars(cls).get("FIELD_BOUNDS", {})
+        if name not in {f.name for f in dataclasses.fields(cls)}
+        or not numeric(typing.get_type_hints(cls)[name])
+    }
+    assert stray == set()
 
 
 def test_the_eta_of_a_long_budget_formats():

@@ -180,7 +180,7 @@ def test_critic_schedule_updates_only_on_its_steps():
 
 
 def test_scales_change_budgets_not_the_algorithm():
-    from lwail.config import SCALES, with_overrides
+    from lwail.config import scale_budgets, with_overrides
 
     method = get_method("lwail")
     paper, quick = method.config("paper"), method.config("quick")
@@ -192,11 +192,10 @@ def test_scales_change_budgets_not_the_algorithm():
         return config
 
     # putting back the paper's value of every field the quick scale sets gives the paper config
-    restored = with_overrides(
-        quick, {k: field(paper, k) for k in SCALES["quick"]} | {"scale": "paper"}
-    )
+    budgets = scale_budgets(paper, "quick")
+    restored = with_overrides(quick, {k: field(paper, k) for k in budgets} | {"scale": "paper"})
     assert restored == paper
-    assert set(SCALES["quick"]) <= {"total_steps", "icvf_steps", "pwdice.epochs"}
+    assert set(budgets) <= {"total_steps", "icvf_steps", "pwdice.epochs"}
 
 
 @pytest.mark.parametrize("key", ["critic.lr_typo", "total_step", "td3.gamma.x"])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import os
 import re
 import subprocess
@@ -27,6 +28,7 @@ from helpers import run_cli
 
 import lwail.io
 import lwail.memory
+from lwail.rl.encoders import check_path
 from lwail.rl.td3 import Actor, save_actor
 
 MEMORY = 4 * 2**30
@@ -395,3 +397,5 @@ def test_a_long_non_ascii_path_just_works(capsys, tmp_path):
     code, stdout, err = run_cli(capsys, *ICVF, "--dataset-size", "256", "--out", str(out))
     assert code == 0, err
     assert out.is_file() and f"encoder saved: {out}" in stdout
+    assert "verdict: NOT a trained embedding" in stdout  # the check ends the training
+    assert json.loads(check_path(out).read_text())["passes"] is False

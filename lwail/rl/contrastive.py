@@ -14,7 +14,7 @@ import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from tqdm import tqdm
 
+from lwail.bounds import DISCOUNT, NON_NEGATIVE, POSITIVE, FieldBounds, ScaleBudgets
 from lwail.errors import UserError, first_line
 from lwail.io import write_with
 from lwail.rl.icvf import Phi
@@ -52,6 +53,15 @@ class PWDICEConfig:
     temperature: float = 0.1
     """Scale of the cosine scores. PW-DICE's paper gives none; 0.1 is SimCLR's usual value: on unit
     vectors, scores in [-1, 1] alone cannot separate one positive from 4095 negatives."""
+
+    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
+        "quick": {"epochs": 20},
+        "demo": {"epochs": 1},
+        "smoke": {"epochs": 1},
+    }
+    FIELD_BOUNDS: ClassVar[FieldBounds] = dict.fromkeys(
+        ("hidden", "dim", "batch_size", "lr", "grad_clip", "epochs", "temperature"), POSITIVE
+    )
 
 
 class ContrastiveEncoder(nn.Module):
@@ -184,6 +194,12 @@ class CURLConfig:
     batch_size: int = 256
     key_tau: float = 0.05
     """EMA rate of the momentum key encoder (CURL's encoder_tau)."""
+
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(("hidden", "lr", "batch_size"), POSITIVE),
+        "noise_std": NON_NEGATIVE,
+        "key_tau": DISCOUNT,
+    }
 
 
 class CURLEncoder(nn.Module):

@@ -14,13 +14,14 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 from tqdm import tqdm
 
+from lwail.bounds import DISCOUNT, POSITIVE, PROBABILITY, Bound, FieldBounds
 from lwail.errors import UserError, first_line
 from lwail.io import write_with
 from lwail.rl.nets import mlp
@@ -50,6 +51,15 @@ class ICVFConfig:
     p_random_goal: float = 0.3
     p_same_goal: float = 0.5
     """Probability that the outcome s+ is set to the intent z."""
+
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(("hidden", "ensemble", "lr", "batch_size"), POSITIVE),
+        **dict.fromkeys(("gamma", "tau"), DISCOUNT),
+        "expectile": Bound(0, 1, open_low=True, open_high=True),
+        **dict.fromkeys(
+            ("p_current_goal", "p_trajectory_goal", "p_random_goal", "p_same_goal"), PROBABILITY
+        ),
+    }
 
 
 class Phi(nn.Module):

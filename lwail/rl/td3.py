@@ -13,11 +13,12 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import torch
 from torch import Tensor, nn
 
+from lwail.bounds import BUDGET, DISCOUNT, NON_NEGATIVE, POSITIVE, FieldBounds
 from lwail.errors import UserError, first_line
 from lwail.fast import backprop
 from lwail.io import write_with
@@ -52,6 +53,15 @@ class TD3Config:
     exploration_noise: float = 0.1
     """Gaussian exploration noise std, in units of the action bound."""
     buffer_size: int = 1_000_000
+
+    FIELD_BOUNDS: ClassVar[FieldBounds] = {
+        **dict.fromkeys(
+            ("hidden", "actor_lr", "critic_lr", "batch_size", "policy_delay"), POSITIVE
+        ),
+        **dict.fromkeys(("gamma", "tau"), DISCOUNT),
+        **dict.fromkeys(("policy_noise", "noise_clip", "exploration_noise"), NON_NEGATIVE),
+        "buffer_size": BUDGET,
+    }
 
 
 @dataclass(frozen=True)
