@@ -44,7 +44,7 @@ pass in whole batches (imitation's data loader drops the last partial one, algor
 (batch 32). That is the budget here, as `n_batches`. Our BC learns from the run's expert
 trajectories (one, 1000 pairs, by default) as every other method does; the same 20 epochs over
 those would be 300 batches, 108 times fewer than the benchmark's, and stop BC with its loss still
-falling (issue 22's decision, docs/algorithm.md "BC"). Tasks without a file take the script's
+falling (docs/decisions/bc-budget.md). Tasks without a file take the script's
 budget, 50_000 batches (it sets `n_batches` when the config gives neither `n_epochs` nor
 `n_batches`). The quick and paper scales train that budget (demo and smoke set shorter ones); it
 used to be total_steps batches, 200k at quick scale, which overfit the one trajectory.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 24's evidence grid (lwail/suites/evidence.toml) at quick scale, seed 0, through the suite runner.
+# The evidence grid (lwail/suites/evidence.toml) at quick scale, seed 0, through the suite runner.
 # Usage: bash bench/evidence.sh TASKS ROWS     e.g. halfcheetah,walker2d lwail,td3
 #   ROWS are row slugs (`lwail suite run evidence --dry-run` lists them); JOBS=2 runs at once
 #   (default 2, one core and one torch thread each); SEEDS=1-2 runs other seeds (default 0).

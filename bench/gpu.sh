@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The GPU benchmark as one run on the device machine (issue 4's GPU targets): LWAIL's loop
+# The GPU benchmark as one run on the device machine (the GPU targets of bench/README.md): LWAIL's loop
 # with the update compiled and replayed as CUDA graphs, over 50k measured steps, beside SB3's
 # TD3, the bare update loop and the eager loop on the same GPU (2500 steps each); 5 seeds in one
 # process (10k steps each). First `bench/gpu_check.py`: the compiled update against the eager.

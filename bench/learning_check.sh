@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Learning checks of issues 3, 5 and 6 on Hopper at quick scale, seed 0, one expert trajectory
+# Learning checks on Hopper at quick scale, seed 0, one expert trajectory
 # rolled out from the RL Zoo TQC expert in ../shared (not committed).
 # Usage: bash bench/learning_check.sh [METHOD ...]
-#   default: lwail td3 bc gail (issues 3 and 5); issue 6's: pwil wdail iqlearn
+#   default: lwail td3 bc gail; also: pwil wdail iqlearn
 # Outputs: results/quick/METHOD/hopper/seed0/ and their console logs under results/quick/logs/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,7 +22,7 @@ if [ ! -e "$MINARI_DATASETS_PATH/lwail/hopper/expert-v0" ]; then
     2>&1 | tee "$logs/data-expert-hopper.log"
   $LWAIL icvf train hopper --scale quick 2>&1 | tee "$logs/icvf-hopper.log"
 fi
-# Methods to train, default all of issue 3's and issue 5's checks.
+# Methods to train, default the first four.
 methods=${*:-lwail td3 bc gail}
 for method in $methods; do
   $LWAIL train "$method" --task hopper --seed 0 --scale quick --force --threads 1 \

@@ -1,5 +1,5 @@
 """How much of each maze the task-agnostic random data covers: episodes of uniform random
-actions from the fixed start (the recipe before issue 22) beside episodes that start in a
+actions from the fixed start (the earlier recipe) beside episodes that start in a
 uniformly random free cell (`Task.random_starts`, what `lwail data random` does now).
 
 Usage: python bench/maze2d_coverage.py [--steps N]   (default 200k steps per maze and recipe)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Learning check of the opt-in matmul_precision=medium (issue 4): LWAIL on Hopper at demo scale,
+# Learning check of the opt-in matmul_precision=medium: LWAIL on Hopper at demo scale,
 # 5 seeds in one process, at full float32 ('highest', the default) and at 'medium' (bfloat16
 # products), side by side on the two cores. Uses the demo's data home (.cache/demo, made by
 # `make demo`: random data, ICVF phi, the bundled expert's demonstration).

@@ -1,4 +1,4 @@
-"""Issue 23, items 4 and 5: bad input ends in one line and writes nothing; a run that diverges
+"""Bad input ends in one line and writes nothing; a run that diverges
 or fills the disk ends in one line with its folder saying why; datasets are checked when they
 are imported and every time they are loaded; the report counts only runs that reached their
 budget."""

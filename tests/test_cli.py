@@ -278,7 +278,7 @@ def test_every_option_that_takes_a_value_states_its_default():
                 continue
             if "default" not in (formatter._get_help_string(action) or ""):
                 unstated.append(f"{prog} {action.option_strings[0]}")
-    # lwail/report/report_cli.py's two are its owner's to word (issue 45 left them)
+    # lwail/report/report_cli.py's two are its owner's to word
     assert unstated == ["lwail report --suite", "lwail report --context"]
 
 

@@ -1,4 +1,4 @@
-"""Issue 45, item 1: `make setup` resolves every pin wherever PyPI and PyTorch's wheel index are
+"""`make setup` resolves every pin wherever PyPI and PyTorch's wheel index are
 reachable, read from the lock and the Makefile themselves (this machine reaches neither index
 the way a user's does, so nothing here asks one)."""
 

@@ -1,4 +1,4 @@
-"""Issue 46, items 1-3: the probe. Every refusal, from every command, is one line
+"""The probe. Every refusal, from every command, is one line
 (`lwail: error: ...`, or argparse's `lwail COMMAND: error: ...`), exit status 2, no traceback,
 and nothing written, and it comes before any work: counts, sizes, seeds and threads against
 what is meaningful and what the machine can hold, output paths against what can be written,

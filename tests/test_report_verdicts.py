@@ -1,4 +1,4 @@
-"""The verdicts' three outcomes on constructed score sets (issue 43, item 1): a clear win, a
+"""The verdicts' three outcomes on constructed score sets: a clear win, a
 clear loss, a tie within the equivalence margin and a noisy overlap, each judged as a "beats"
 and as a "does not beat" claim; and below 3 seeds a task, per-task signs and no aggregate."""
 

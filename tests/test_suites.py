@@ -31,7 +31,7 @@ APPENDIX = {
 
 
 def test_there_is_one_suite_per_table_and_figure_of_the_appendix():
-    # and `make demo`'s own, and issue 24's quick-scale evidence grid
+    # and `make demo`'s own, and the quick-scale evidence grid
     assert sorted(suite_names()) == sorted([*APPENDIX, "demo", "evidence"])
 
 

@@ -1,4 +1,4 @@
-"""Issue 45, items 4 and 5: a run's hyperparameters in TensorBoard's HPARAMS tab, `--track` to
+"""A run's hyperparameters in TensorBoard's HPARAMS tab, `--track` to
 Weights & Biases (an optional library: a stand-in module plays it here), and the line a resumed
 run prints."""
 
