@@ -1,6 +1,8 @@
-"""The calibration table of lwail/bundled/encoders/README.md, from the checks in its
-calibration/*.txt (`bash bench/encoder_calibration.sh`): it replaces the table between the README's
-markers.
+"""The tables of lwail/bundled/encoders/README.md: the calibration, from the checks in its
+calibration/*.txt (`bash bench/encoder_calibration.sh`, `bash bench/bundled_checks.sh`), and each
+bundled encoder's training, from its metadata (`log`: the loss) and its console log
+(`logs/icvf-200k-TASK.log`: the check's numbers every 10k steps). Each replaces what lies
+between its markers in the README.
 
     python bench/encoder_table.py
 """
@@ -9,6 +11,8 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+
+import torch
 
 README = Path("lwail/bundled/encoders/README.md")
 COLUMNS = (
@@ -22,6 +26,13 @@ KINDS = {"authors": "authors' released", "200k": "ours, 200k steps (bundled)",
          "20k": "ours, 20k steps", "40k": "ours, 40k steps",
          "init": "untrained (init, seed 0)"}  # fmt: skip
 BEGIN, END = "<!-- calibration table: python bench/encoder_table.py -->", "<!-- end of table -->"
+TRAINING = "<!-- training table: python bench/encoder_table.py -->"
+FOLDER = Path("lwail/bundled/encoders")
+EVERY = 40_000
+"""Steps between the training table's rows."""
+LOG_LINE = re.compile(
+    r"icvf step (\d+)/\d+ .*cka_to_init ([\d.]+) \| step_ratio ([\d.]+) \| raw_step_ratio ([\d.]+)"
+)
 
 
 def row(path: Path) -> str:
@@ -33,18 +44,55 @@ def row(path: Path) -> str:
     return f"| {task} | {KINDS[kind]} | {' | '.join(cells)} | {verdict} |"
 
 
+def training_rows(encoder: Path) -> list[str]:
+    """Every EVERY steps of a bundled encoder's training: its loss (the mean of the metadata's
+    1000-step rows since the last row) and the check's numbers its console log gave there."""
+    metadata = torch.load(encoder, map_location="cpu", weights_only=True)["metadata"]
+    task = encoder.name.removesuffix("-icvf.pt")
+    console = (FOLDER / "logs" / f"icvf-200k-{task}.log").read_text(errors="replace")
+    checks = {int(m[0]): m[1:] for m in LOG_LINE.findall(console)}
+    rows, losses = [], []
+    for entry in metadata["log"]:
+        losses.append(entry["icvf/loss"])
+        if entry["step"] % EVERY:
+            continue
+        cka, step, raw = checks.get(entry["step"], ("-", "-", "-"))
+        over_raw = f"{float(step) / float(raw):.3f}" if raw != "-" else "-"
+        rows.append(
+            f"| {task} | {entry['step']} | {sum(losses) / len(losses):.3f} | {cka} | {over_raw} |"
+        )
+        losses = []
+    hours = metadata.get("wall_time_s", 0) / 3600
+    return [*rows, f"| {task} | wall time | {hours:.1f} h | | |"]
+
+
+def replace(readme: str, begin: str, lines: list[str]) -> str:
+    start = readme.index(begin)
+    end = readme.index(END, start) + len(END)
+    return readme[:start] + "\n".join([begin, *lines, END]) + readme[end:]
+
+
 def main() -> None:
-    paths = sorted(Path("lwail/bundled/encoders/calibration").glob("*.txt"))
-    lines = [
+    paths = sorted((FOLDER / "calibration").glob("*.txt"))
+    calibration = [
         f"| task | encoder | {' | '.join(COLUMNS)} | verdict |",
         "| --- | --- |" + " --- |" * (len(COLUMNS) + 1),
         *(row(path) for path in paths),
     ]
-    table = "\n".join([BEGIN, *lines, END])
-    readme = README.read_text()
-    start, end = readme.index(BEGIN), readme.index(END) + len(END)
-    README.write_text(readme[:start] + table + readme[end:])
-    print(table)
+    bundled = [
+        path
+        for path in sorted(FOLDER.glob("*-icvf.pt"))
+        if torch.load(path, map_location="cpu", weights_only=True)["metadata"].get("steps")
+        == 200_000
+    ]
+    training = [
+        "| task | step | ICVF loss (mean since the row above) | cka_to_init | step_over_raw |",
+        "| --- | --- | --- | --- | --- |",
+        *(line for path in bundled for line in training_rows(path)),
+    ]
+    readme = replace(README.read_text(), BEGIN, calibration)
+    README.write_text(replace(readme, TRAINING, training))
+    print("\n".join(calibration + training))
 
 
 if __name__ == "__main__":
