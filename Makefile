@@ -67,6 +67,7 @@ test: $(VENV) lint
 lint: $(VENV)
 	.venv/bin/ruff check .
 	.venv/bin/ruff format --check .
+	.venv/bin/lint-imports
 
 format: $(VENV)
 	.venv/bin/ruff format .

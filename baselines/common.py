@@ -2,8 +2,8 @@
 generator (config, venv, eval callback), a VecEnv wrapper that records every transition and may
 replace the reward, and expert index draws.
 
-Every method evaluates through `lwail.rl.evaluation.Evaluations` (first reset seeded seed + 100,
-deterministic actions), so all curves have the same columns and meaning.
+Every method evaluates through `lwail.training.evaluation.Evaluations` (first reset seeded
+seed + 100, deterministic actions), so all curves have the same columns and meaning.
 """
 
 from __future__ import annotations
@@ -26,13 +26,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from torch import Tensor, nn
 
 from lwail.bounds import DISCOUNT, NON_NEGATIVE, POSITIVE, PROBABILITY, FieldBounds, ScaleBudgets
+from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.errors import UserError
-from lwail.experiments.checkpoint import load_checkpoint, save_checkpoint
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.evaluation import Evaluations
 from lwail.rl.rewards import TRUE_REWARD
 from lwail.runs import Run, check_finite
 from lwail.tasks import Task
+from lwail.training.evaluation import Evaluations
 
 Activation = Literal["tanh", "relu"]
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}

@@ -20,7 +20,7 @@ steps; training runs floor(total_steps / rollout_steps) rounds, and the curve's 
 the true env step count.
 
 Checkpoints (GAIL, AIRL, GAIL on ICVF): every evaluation at a rollout start, where every round
-before it is complete, rewrites `<out>/checkpoint.pt` (`lwail.experiments.checkpoint`, weights-only;
+before it is complete, rewrites `<out>/checkpoint.pt` (`lwail.checkpoint`, weights-only;
 not SB3's `save`, a zip that only unpickling reads): the PPO policy (its RunningNorm buffers) and
 optimizer, its counters and recent episodes (`ppo_state`); the reward net (its RunningNorm
 buffers, NormalizedRewardNet's) and the discriminator's Adam, the round counters, the generator
@@ -108,17 +108,18 @@ from baselines.common import (
     restore_ppo,
 )
 from lwail.bounds import BUDGET, NON_NEGATIVE, POSITIVE, FieldBounds, ScaleBudgets
+from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demonstrations import expert_dataset_id, select_trajectories
 from lwail.data.store import load_episodes
 from lwail.errors import UserError
-from lwail.experiments.checkpoint import load_checkpoint, save_checkpoint
 from lwail.methods import Method
 from lwail.progress import Progress
-from lwail.rl.encoders import embed, encoder_for
-from lwail.rl.evaluation import Evaluations
+from lwail.rl.embedding import embed
 from lwail.runs import Run, check_finite
 from lwail.tasks import Task, get_task
+from lwail.training.encoders import encoder_for
+from lwail.training.evaluation import Evaluations
 
 TUNED_DIR = Path(imitation.__file__).parent / "scripts" / "config" / "tuned_hps"
 SEALS_NAMES = {

@@ -56,3 +56,6 @@ def imitation_methods() -> tuple[Method, ...]:
             for name, description in IMITATION_METHODS.items()
         )
     return imitation_methods.METHODS
+
+
+METHODS = imitation_methods()

@@ -25,7 +25,7 @@ expert batches are drawn without replacement, tiled when the expert set is small
 (subsampled demonstrations, Table 6).
 Own loop rather than `train_off_policy`, whose learner is TD3 with TD3's exploration; the
 buffer, evaluation, run logging, progress line, NaN checks and checkpoints
-(`lwail.experiments.checkpoint`:
+(`lwail.checkpoint`:
 a rerun of an interrupted run resumes from its last evaluation) are the shared ones.
 """
 
@@ -43,19 +43,20 @@ from torch import Tensor, nn
 
 from baselines.common import draw_indices
 from lwail.bounds import BUDGET, DISCOUNT, FINITE, POSITIVE, FieldBounds, ScaleBudgets
+from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
 from lwail.data.demonstrations import demonstrations_for
 from lwail.errors import UserError
-from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.encoders import Identity, embed, encoder_for
-from lwail.rl.evaluation import Evaluations
+from lwail.rl.embedding import Identity, embed
 from lwail.rl.nets import mlp
 from lwail.rl.td3 import Batch
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
 from lwail.tasks import Task, get_task
+from lwail.training.encoders import encoder_for
+from lwail.training.evaluation import Evaluations
 
 ValueLoss = Literal["v0", "value"]
 RELEASE_VALUES: dict[str, dict[str, object]] = {
@@ -370,7 +371,7 @@ def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Mod
     evaluations = Evaluations(config, task, run, progress=None)
 
     stats_log = TrainStats(run, "IQ-Learn update")
-    if run.begin(resumable=True):  # the folder's checkpoint (`lwail.experiments.checkpoint`)
+    if run.begin(resumable=True):  # the folder's checkpoint (`lwail.checkpoint`)
         state = load_checkpoint(run, stats_log)
         agent.load_state_dict(state["agent"])
         buffer.load_state_dict(state["buffer"])

@@ -11,7 +11,7 @@ paper gives no PPO settings for this ablation; PPO runs with SB3's defaults (`SB
 PPO trains on whole rollouts only: floor(total_steps / rollout_steps) of them.
 
 Checkpoints: every evaluation at a rollout start, where every rollout before it has been
-learned from, rewrites `<out>/checkpoint.pt` (`lwail.experiments.checkpoint`, weights-only; not
+learned from, rewrites `<out>/checkpoint.pt` (`lwail.checkpoint`, weights-only; not
 SB3's
 `save` zip, which only unpickling reads): the PPO policy and optimizer, its counters and recent
 episodes (`ppo_state`), and the last update's losses, not yet dumped (`pending_logs`); the
@@ -60,10 +60,10 @@ from lwail.errors import UserError
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.evaluation import Evaluations, scorer_on
 from lwail.rl.rewards import WassersteinReward
 from lwail.runs import Run, check_finite
 from lwail.tasks import get_task
+from lwail.training.evaluation import Evaluations, scorer_on
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ What PWIL adds to it, the expert rows of every batch, is a few explicit lines he
 (`MixedReplay.sample`, tested directly), where SB3 would need its ReplayBuffer's `sample`
 overridden, an internal tied to its timeout and normalization handling. Here the run also
 shares the project's replay buffer, evaluation, train log, NaN checks, `--device` and
-checkpoints (`lwail.experiments.checkpoint`) with every other method, and pays no SB3 per-step
+checkpoints (`lwail.checkpoint`) with every other method, and pays no SB3 per-step
 overhead, which matters for a 200k-step run on one CPU core (quick scale).
 
 `pwil-td3-states`: PWIL's reward on state atoms, on the project's TD3 loop with LWAIL's
@@ -79,19 +79,19 @@ from lwail.bounds import (
     FieldBounds,
     ScaleBudgets,
 )
+from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import OffPolicyConfig, RunConfig, to_dict
 from lwail.data.demonstrations import Demonstrations, demonstrations_for
 from lwail.errors import UserError
-from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
-from lwail.fast.loop import train_off_policy
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.evaluation import Evaluations
 from lwail.rl.rewards import TRUE_REWARD, EnvReward
 from lwail.rl.td3 import Batch
 from lwail.runs import Run, TrainingDiverged, TrainStats
 from lwail.tasks import Task, get_task
+from lwail.training.evaluation import Evaluations
+from lwail.training.loop import train_off_policy
 
 MASS_TOLERANCE = 1e-12
 """Mass below this counts as zero (float residue of the 1/T and 1/N subtractions)."""
@@ -242,7 +242,7 @@ class PWILRewardWrapper(gym.Wrapper):
 
     def state_dict(self) -> dict[str, Any]:
         """The episode's coupling so far and the state the next action is taken in (for
-        checkpoints, `lwail.experiments.checkpoint.env_state`)."""
+        checkpoints, `lwail.checkpoint.env_state`)."""
         assert self.obs is not None, "reset the env first"
         return {
             "weights": torch.from_numpy(self.rewarder.weights.copy()),
@@ -379,7 +379,7 @@ def train_pwil(config: PWILConfig, run: Run, progress: bool = True) -> None:
     done = state["step"] if state is not None else 0
     bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, done=done)
     evaluations = Evaluations(config, task, run, bar)
-    if state is not None:  # go on from the folder's checkpoint (`lwail.experiments.checkpoint`)
+    if state is not None:  # go on from the folder's checkpoint (`lwail.checkpoint`)
         agent.load_state_dict(state["agent"])
         buffer.load_state_dict(state["buffer"])
         obs, episode_return = restore_env(env, state["env"], config.seed)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from lwail.config import OffPolicyConfig
-from lwail.fast.loop import train_off_policy
 from lwail.methods import Method
 from lwail.rl.rewards import EnvReward, SigmoidEnvReward
 from lwail.runs import Run
+from lwail.training.loop import train_off_policy
 
 
 def train_td3(config: OffPolicyConfig, run: Run, progress: bool = True) -> None:

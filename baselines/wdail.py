@@ -24,7 +24,7 @@ step with the critic as it was before the update, WDAIL with the critic updated 
 rollout.
 
 Checkpoints (WDAIL, WDAIL on ICVF): every evaluation at a rollout start, where every rollout
-before it has been learned from, rewrites `<out>/checkpoint.pt` (`lwail.experiments.checkpoint`,
+before it has been learned from, rewrites `<out>/checkpoint.pt` (`lwail.checkpoint`,
 weights-only; not SB3's `save` zip or VecNormalize's pickle, which only unpickling reads): the
 PPO policy and optimizer, its counters and recent episodes (`ppo_state`), and the last update's
 losses, not yet dumped (`pending_logs`); the critic, its Adam and generator, the rollout count
@@ -83,11 +83,12 @@ from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.critic import gradient_penalty
-from lwail.rl.encoders import embed, encoder_for
-from lwail.rl.evaluation import Evaluations
+from lwail.rl.embedding import embed
 from lwail.rl.nets import mlp
 from lwail.runs import Run, check_finite
 from lwail.tasks import get_task
+from lwail.training.encoders import encoder_for
+from lwail.training.evaluation import Evaluations
 
 RewardForm = Literal["exp", "sigmoid", "identity", "softplus"]
 REWARD_FORMS: dict[str, Callable[[Tensor], Tensor]] = {

@@ -19,7 +19,7 @@ for task in $tasks; do
   git show 0fdc158:encoders/$task-icvf.pt > "$work/$task-20k.pt"
   obs=$(.venv/bin/python -c "from lwail.tasks import get_task; print(get_task('$task').obs_dim)")
   .venv/bin/python -c "
-from lwail.rl.encoder_check import untrained_phi
+from lwail.training.encoder_check import untrained_phi
 from lwail.rl.icvf import save_encoder
 save_encoder(untrained_phi($obs, (256, 256)), '$work/$task-init.pt', {'task': '$task', 'steps': 0})"
   kinds="authors 20k init"

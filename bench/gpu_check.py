@@ -25,9 +25,9 @@ sys.path.insert(0, str(ROOT))
 
 from kernels import random_batch, td3_agent  # noqa: E402  (bench/: the script's folder)
 
-from lwail.fast.loop import Agents, SingleAgent  # noqa: E402
 from lwail.fast.stacked import StackedTD3  # noqa: E402
 from lwail.rl.td3 import Batch, CompileMode  # noqa: E402
+from lwail.training.loop import Agents, SingleAgent  # noqa: E402
 
 
 def learner(seeds: int, device: str, mode: CompileMode | None) -> Agents:

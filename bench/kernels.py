@@ -37,16 +37,17 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from lwail.config import CriticConfig  # noqa: E402
+from lwail.fast.backprop import HAND_GRADIENTS  # noqa: E402
 from lwail.fast.scoring import CachedRewards, SeedRewards  # noqa: E402
 from lwail.fast.seed_buffers import SeedBuffers  # noqa: E402
 from lwail.fast.stacked import StackedTD3  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
 from lwail.rl.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
 from lwail.rl.icvf import Phi  # noqa: E402
-from lwail.rl.learner import matmul_precision  # noqa: E402
 from lwail.rl.rewards import WassersteinReward  # noqa: E402
 from lwail.rl.td3 import TD3, Batch, CompileMode, TD3Config  # noqa: E402
 from lwail.runs import git_commit  # noqa: E402
+from lwail.training.learner import matmul_precision  # noqa: E402
 
 
 def alternate(
@@ -123,7 +124,7 @@ def td3_agent(
         config=TD3Config(),
         device=device,
         generator=torch.Generator(device=device).manual_seed(seed),
-        hand_gradients=hand_gradients,
+        hand_gradients=HAND_GRADIENTS if hand_gradients else None,
         compile_mode=compile_mode,
     )
 

@@ -19,12 +19,12 @@ import torch
 from torch import Tensor
 
 from lwail.config import OffPolicyConfig
-from lwail.fast.loop import train_off_policy
 from lwail.methods import Method, run_method
 from lwail.report.frame import read_curve
 from lwail.rl.rewards import EnvReward
 from lwail.rl.td3 import Batch
 from lwail.runs import Run
+from lwail.training.loop import train_off_policy
 
 TASK = "maze2d-medium-dense"
 TABLE10 = Path(__file__).resolve().parent.parent / "results" / "quick" / "table10" / "quick"

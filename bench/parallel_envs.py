@@ -2,7 +2,7 @@
 beside gymnasium's AsyncVectorEnv (a process per env, shared memory, same-step autoreset, as the
 loop would need) and beside a thread pool, on the same random actions.
 
-The loop (`lwail.fast.loop.collect`) steps the K seeds' envs one after another: 0.64 of the 3.36
+The loop (`lwail.training.loop.collect`) steps the K seeds' envs one after another: 0.64 of the 3.36
 ms per iteration of 5 seeds in `bench/host_ceiling.py`. Parallel stepping pays only where a
 Hopper step (about 0.1 ms) outweighs handing it to a worker and back, which depends on the
 machine's cores; this measures it. Rounds alternate the three; the medians are reported.

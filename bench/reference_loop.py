@@ -1,5 +1,5 @@
 """Which loop a plain LWAIL run should use: the reference loop (`lwail.algorithm.
-train_reference`, which re-encodes every replay batch) or the fast one (`lwail.fast.loop`, with
+train_reference`, which re-encodes every replay batch) or the fast one (`lwail.training.loop`, with
 cached embeddings), on Hopper with the paper's hyperparameters, measured in one process.
 
 Each loop trains from step 0 to WARMUP + `--steps`; its rate is env steps per second between

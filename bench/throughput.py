@@ -45,15 +45,15 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from lwail.experiments.registry import get_method  # noqa: E402
-from lwail.fast.loop import train_off_policy, train_off_policy_seeds  # noqa: E402
 from lwail.fast.profiling import Stopwatch  # noqa: E402
 from lwail.fast.scoring import CachedRewards  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
 from lwail.rl.icvf import Phi, save_encoder  # noqa: E402
-from lwail.rl.learner import matmul_precision  # noqa: E402
 from lwail.rl.nets import mlp  # noqa: E402
 from lwail.runs import Run, git_commit  # noqa: E402
 from lwail.tasks import get_task  # noqa: E402
+from lwail.training.learner import matmul_precision  # noqa: E402
+from lwail.training.loop import train_off_policy, train_off_policy_seeds  # noqa: E402
 
 WARMUP = 10_000
 """The paper's uniform-random phase; the critic has pretrained (step 4000) before it ends."""
@@ -243,7 +243,8 @@ def icvf_rates(steps: int, device: str = "cpu") -> dict[str, float]:
     update on one fixed batch (no sampling), each after 20 warm-up steps."""
     from lwail.data.demonstrations import transitions
     from lwail.data.random import collect_random
-    from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig, train_icvf
+    from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig
+    from lwail.training.icvf import train_icvf
 
     data = transitions(collect_random(get_task("hopper"), 20_000, seed=0))
     arrays = (data.observations, data.next_observations, data.trajectory_ends)

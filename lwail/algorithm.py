@@ -2,7 +2,7 @@
 hyperparameter comes from).
 
     1. expert pairs (s, s') from one demonstration      `lwail.data.demonstrations`
-    2. a frozen phi: ICVF, pretrained on random data     `lwail.rl.icvf`, `lwail.rl.encoders`
+    2. a frozen phi: ICVF, pretrained on random data     `lwail.rl.icvf`, `lwail.training.encoders`
     3. a critic f on (phi(s), phi(s')), its loss and GP  `lwail.rl.critic`
     4. f's schedule and the pseudo-reward                `WassersteinReward` (`lwail.rl.rewards`)
        r(s, s') = sigmoid(-f(phi(s), phi(s')))
@@ -26,18 +26,18 @@ import torch
 from lwail.config import LWAILConfig
 from lwail.data.demonstrations import demonstrations_for
 from lwail.envs.maze2d import layout_of_env
-from lwail.fast.loop import train_off_policy
 from lwail.fast.scoring import CachedRewards
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer, to_device
-from lwail.rl.encoders import encoder_for
-from lwail.rl.evaluation import Evaluations, scorer_on
-from lwail.rl.learner import make_agent
 from lwail.rl.rewards import RewardSource, WassersteinReward
 from lwail.rl.td3 import TD3
 from lwail.runs import Run, TrainStats
 from lwail.tasks import Task, get_task
+from lwail.training.encoders import encoder_for
+from lwail.training.evaluation import Evaluations, scorer_on
+from lwail.training.learner import make_agent
+from lwail.training.loop import train_off_policy
 
 
 def wasserstein_reward(config: Any, task: Task, learning_starts: int) -> WassersteinReward:

@@ -17,8 +17,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from lwail import catalog
 from lwail.errors import RunFailed, UserError, no_space
-from lwail.experiments import catalog
+from lwail.experiments import registry
 from lwail.parsing import (
     budget,
     device,
@@ -87,14 +88,13 @@ def cmd_envs(args: argparse.Namespace) -> int:
 
 def cmd_methods(args: argparse.Namespace) -> int:
     if args.show is None:
-        for listing in catalog.method_listings():
+        for listing in registry.method_listings():
             batches = " [--seeds: in one process]" if listing.batched else ""
             print(f"{listing.name:<16}{listing.description}{batches}")
         return 0
     from lwail.experiments.config_docs import describe
-    from lwail.experiments.registry import get_method
 
-    method = get_method(args.show)
+    method = registry.get_method(args.show)
     config = method.config("paper")
     print(f"{method.name}: {method.description}")
     print(f"{method.config_class.__name__}, at the paper scale (set a field: --set KEY=VALUE)")
@@ -163,11 +163,10 @@ def train_fields(args: argparse.Namespace) -> dict[str, object]:
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from lwail.experiments.registry import get_method
     from lwail.methods import run_method, run_method_seeds
     from lwail.tasks import get_task
 
-    method = get_method(args.method)
+    method = registry.get_method(args.method)
     get_task(args.task)
     fields = train_fields(args)
     known = {f.name for f in dataclasses.fields(method.config_class)}
@@ -204,15 +203,14 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_expert_train(args: argparse.Namespace) -> int:
-    from lwail.data.expert_training import train_expert
-    from lwail.experiments.registry import get_method
     from lwail.io import check_writable_file, check_writable_folder
     from lwail.paths import cache_dir
     from lwail.runs import default_run_dir
     from lwail.tasks import get_task
+    from lwail.training.expert_training import train_expert
 
     get_task(args.task)
-    method = get_method("td3")
+    method = registry.get_method("td3")
     fields: dict[str, Any] = {
         "task": args.task,
         "seed": args.seed,
@@ -240,8 +238,8 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
     from lwail.config import LWAILConfig, check_icvf_dataset, scaled
     from lwail.io import check_writable_file
     from lwail.memory import check_fits, icvf_parts
-    from lwail.rl.encoders import checked_now, icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.tasks import get_task
+    from lwail.training.encoders import checked_now, icvf_cache_path, icvf_steps, train_task_encoder
 
     task = get_task(args.task)
     device = resolve_device(args.device)
@@ -273,8 +271,8 @@ def cmd_icvf_train(args: argparse.Namespace) -> int:
 
 def cmd_icvf_check(args: argparse.Namespace) -> int:
     from lwail.io import check_writable_file, write_json
-    from lwail.rl.encoders import check_encoder, check_path
     from lwail.tasks import get_task
+    from lwail.training.encoders import check_encoder, check_path
 
     task = get_task(args.task)
     path = Path(args.encoder)
@@ -308,7 +306,7 @@ def check_table(record: dict[str, Any]) -> str:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from lwail.experiments.demo import DemoConfig, run_demo
+    from lwail.demo import DemoConfig, run_demo
 
     fields = {k: getattr(args, k) for k in ("scale", "seeds", "expert", "results", "home")}
     config = DemoConfig(
@@ -393,7 +391,7 @@ def tracked(args: argparse.Namespace) -> contextlib.AbstractContextManager[None]
 
 def build_parser() -> argparse.ArgumentParser:
     # names from the catalog: building the parser imports no method, env or torch
-    method_names, task_names = catalog.method_names(), catalog.task_names()
+    method_names, task_names = registry.method_names(), catalog.task_names()
     methods, tasks = ", ".join(method_names), ", ".join(task_names)
     parser = Parser(prog="lwail", description=__doc__.splitlines()[0])
     parser.add_argument(

@@ -125,8 +125,8 @@ class OffPolicyConfig(RunConfig):
     """TD3 updates (one per env step) begin once this many transitions are in; for LWAIL the
     critic pretrains on exactly these random-action transitions."""
     compile: Literal["auto", "on", "off"] = "auto"
-    """torch.compile of the TD3 update (`lwail.rl.learner.compile_mode`): 'auto' compiles runs of
-    at least COMPILE_MIN_UPDATES updates, where its start-up is repaid."""
+    """torch.compile of the TD3 update (`lwail.training.learner.compile_mode`): 'auto' compiles
+    runs of at least COMPILE_MIN_UPDATES updates, where its start-up is repaid."""
     matmul_precision: Literal["highest", "high", "medium"] = "highest"
     """float32 matmuls of the loop (torch.set_float32_matmul_precision): 'highest' is full
     float32, the paper's; 'high' uses TF32 on GPUs that have it; 'medium' also rounds the
@@ -149,7 +149,7 @@ class EncoderConfig:
 
     encoder: str = "auto"
     """'auto': the task's ICVF phi at the run's ICVF budget, cached, bundled or (short budgets
-    only) trained now (`lwail.rl.encoders`); 'none': raw states; 'pwdice', 'curl': Table 5's
+    only) trained now (`lwail.training.encoders`); 'none': raw states; 'pwdice', 'curl': Table 5's
     contrastive embeddings; or a path to a saved phi (ours or the authors')."""
     icvf: ICVFConfig = field(default_factory=ICVFConfig)
     icvf_steps: int | None = None

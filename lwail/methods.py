@@ -56,8 +56,8 @@ def recorded_config(config: RunConfig) -> dict[str, Any]:
     an ICVF phi, the file and how it was made (`encoder_path`, `encoder_steps`,
     `encoder_dataset`)."""
     from lwail.data.demonstrations import expert_provenance
-    from lwail.rl.encoders import encoder_provenance
     from lwail.tasks import get_task
+    from lwail.training.encoders import encoder_provenance
 
     task = get_task(config.task)
     recorded = to_dict(config)
@@ -122,9 +122,9 @@ def run_method_seeds(
     progress: bool = True,
 ) -> list[Path]:
     """Train the seeds of `configs` (alike but for the seed) in one process, with their TD3
-    updates stacked (`lwail.fast.loop.train_off_policy_seeds`), each into its own run folder. A
+    updates stacked (`lwail.training.loop.train_off_policy_seeds`), each into its own run folder. A
     divergence or crash marks every seed's run failed (they share the process) and re-raises."""
-    from lwail.fast.loop import train_off_policy_seeds
+    from lwail.training.loop import train_off_policy_seeds
 
     if method.reward is None:
         raise UserError(

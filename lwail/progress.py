@@ -1,6 +1,6 @@
 """What a run shows while it trains: a tqdm bar over its steps and one line per evaluation.
 
-The line is the off-policy trainer's (`lwail.fast.loop`): step, return, D4RL score, the mean
+The line is the off-policy trainer's (`lwail.training.loop`): step, return, D4RL score, the mean
 pseudo-reward when the method has one, the rate since the previous evaluation and the ETA.
 Methods whose loop is someone else's (SB3's PPO, imitation's BC) report through `Progress`.
 """

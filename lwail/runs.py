@@ -7,7 +7,7 @@ Layout of `<out>/`:
   status.json    {"status": "running" | "complete" | "failed", "reason", "wall_time_s", "pid",
                  "host", "heartbeat" (rewritten at every evaluation), ...}
   checkpoint.pt  the off-policy loop's, IQ-Learn's and GAIL/AIRL's state at the last
-                 evaluation, until the run completes (`lwail.experiments.checkpoint`)
+                 evaluation, until the run completes (`lwail.checkpoint`)
   .lock          the writer's lock (`lwail.lock`)
   error.log      the traceback of a run that diverged or filled the disk (`lwail.methods.stop`)
   events.out.tfevents.*  TensorBoard's copy of curve.csv (as eval/<column>) and train.csv (its
@@ -50,6 +50,7 @@ if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
     from wandb.sdk.wandb_run import Run as WandbRun
 
+from lwail.checkpoint import CHECKPOINT, check_checkpoint
 from lwail.errors import UserError
 from lwail.io import write_json, write_text
 from lwail.lock import FolderLock, holder
@@ -171,9 +172,6 @@ def _csv(rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-CHECKPOINT = "checkpoint.pt"
-"""A resumable run's state at its last evaluation (`lwail.experiments.checkpoint`), in its folder
-until the run completes."""
 STAGED, OLD = ".new", ".old"
 """Suffixes of a `--force` rerun's folder beside the old run, and of the old run being swapped
 out."""
@@ -433,7 +431,7 @@ class Run:
         """Take the folder's lock, check under it that the folder is free (`_replaces_a_run`),
         then resume or start: True if the folder holds a checkpoint of
         this method and config and the caller can resume from it (`resumable`), which it then
-        loads (`lwail.experiments.checkpoint`); else clear a previous attempt's files and write
+        loads (`lwail.checkpoint`); else clear a previous attempt's files and write
         config.json. A checkpoint of another method or config is refused."""
         tracked_to = _tracking.get()
         if tracked_to is not None:
@@ -512,8 +510,6 @@ class Run:
             )
         # config.json alone does not say whose the checkpoint is (one copied in from another
         # folder): its own identity must be this run's, before anything is written
-        from lwail.experiments.checkpoint import check_checkpoint
-
         check_checkpoint(self)
         return True
 

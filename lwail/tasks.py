@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from lwail.errors import UserError, choose
-from lwail.experiments.plugins import entry_point_objects
+from lwail.plugins import entry_point_objects
 
 SETTOTALMASS = "compiler attribute 'settotalmass' is deprecated"
 

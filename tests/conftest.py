@@ -82,10 +82,12 @@ def no_bundled_encoders(tmp_path_factory: pytest.TempPathFactory) -> Iterator[No
     `encoders/`: the smoke tests' numbers then do not hang on the committed weights. The bundled
     encoders and `auto`'s choice of them are tested directly (tests/test_icvf.py). Session-wide,
     so that module fixtures (made before function ones) see it too."""
-    import lwail.rl.encoders
+    import lwail.training.encoders
 
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(lwail.rl.encoders, "BUNDLED_ENCODERS", tmp_path_factory.mktemp("no-bundled"))
+        patch.setattr(
+            lwail.training.encoders, "BUNDLED_ENCODERS", tmp_path_factory.mktemp("no-bundled")
+        )
         yield
 
 

@@ -27,20 +27,20 @@ import baselines.iqlearn
 import baselines.lwail_ppo
 import baselines.pwil
 import baselines.wdail
-import lwail.fast.loop
+import lwail.training.loop
 from baselines.common import make_venv
 from baselines.wdail import CriticOnRollout, state_features
+from lwail.checkpoint import CHECKPOINT, env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import OffPolicyConfig, has_field, scaled
 from lwail.data.demonstrations import expert_demonstrations
 from lwail.errors import RunFailed, UserError
-from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.experiments.registry import get_method
 from lwail.lock import FolderLock
 from lwail.methods import Method, run_method
 from lwail.report.frame import load_results, skipped
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.rewards import EnvReward
-from lwail.runs import CHECKPOINT, Run, read_status, run_state
+from lwail.runs import Run, read_status, run_state
 from lwail.tasks import get_task
 
 REPO = Path(__file__).resolve().parents[1]
@@ -84,9 +84,9 @@ def interrupt_after(monkeypatch: pytest.MonkeyPatch, module: object, step: int) 
 @pytest.mark.parametrize(
     ("name", "module"),
     [
-        ("lwail", lwail.fast.loop),  # the critic, its schedule and the cached rewards
-        ("lwail-curl", lwail.fast.loop),  # an encoder trained online
-        ("pwil-td3-states", lwail.fast.loop),  # a reward kept by an env wrapper
+        ("lwail", lwail.training.loop),  # the critic, its schedule and the cached rewards
+        ("lwail-curl", lwail.training.loop),  # an encoder trained online
+        ("pwil-td3-states", lwail.training.loop),  # a reward kept by an env wrapper
         ("pwil", baselines.pwil),  # its own SAC loop, expert rows in every batch
         ("iqlearn", baselines.iqlearn),  # its own loop
     ],
@@ -222,7 +222,7 @@ def test_another_config_is_refused_where_a_checkpoint_waits(
 ):
     out = tmp_path / "td3"
     with monkeypatch.context() as patch:
-        interrupt_after(patch, lwail.fast.loop, 500)
+        interrupt_after(patch, lwail.training.loop, 500)
         with pytest.raises(KeyboardInterrupt):
             run_cli(capsys, *td3_command(out, "--steps", "600"))
     capsys.readouterr()  # the interrupted run's progress bar
@@ -268,7 +268,7 @@ def test_force_keeps_the_old_run_until_the_new_one_completes(capsys, tmp_path, h
     diverging = Method(
         "diverging",
         OffPolicyConfig,
-        lambda config, run, progress: lwail.fast.loop.train_off_policy(
+        lambda config, run, progress: lwail.training.loop.train_off_policy(
             config, DivergingReward(), run, progress
         ),
         "test method",

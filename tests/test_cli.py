@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import subprocess
@@ -101,9 +102,9 @@ def test_expert_train_saves_a_policy_that_records_a_dataset(capsys, tmp_path):
         torch.set_num_threads(1)
     assert code == 0 and policy.is_file()
     # The file holds the actor of the best evaluation, which replays to that evaluation's return.
-    from lwail.rl.evaluation import evaluate
     from lwail.rl.td3 import load_actor
     from lwail.tasks import get_task
+    from lwail.training.evaluation import evaluate
 
     actor, meta = load_actor(policy)
     assert json.loads((Path(meta["run"]) / "config.json").read_text())["machine"]["threads"] == 1
@@ -236,19 +237,21 @@ def test_a_cuda_device_torch_does_not_see_is_refused_in_one_line_before_anything
 def test_the_catalog_the_parser_is_built_from_is_the_registries():
     import lwail.config
     import lwail.data.random
-    import lwail.rl.encoders
     import lwail.tasks
+    import lwail.training.encoders
+    from lwail import catalog
     from lwail.data import data_cli
-    from lwail.experiments import catalog, registry
+    from lwail.experiments import registry
 
-    methods = [(m.name, m.description, m.reward is not None) for m in registry.builtin_methods()]
-    assert [tuple(listing) for listing in catalog.METHODS] == methods
+    for listing in registry.METHODS:  # each where its module defines it, as it is listed
+        method = {m.name: m for m in importlib.import_module(listing.module).METHODS}[listing.name]
+        assert (method.description, method.reward is not None) == listing[2:]
+    assert [listing.name for listing in registry.METHODS] == list(registry.all_methods())
     fields = catalog.TaskListing._fields
     tasks = [tuple(getattr(t, f) for f in fields) for t in lwail.tasks.TASKS.values()]
     assert [tuple(listing) for listing in catalog.TASKS] == tasks
     assert tuple(lwail.config.SCALES) == catalog.SCALES
-    assert catalog.ENCODERS == lwail.rl.encoders.ENCODERS
-    assert catalog.METHOD_GROUP == registry.ENTRY_POINT_GROUP
+    assert catalog.ENCODERS == lwail.training.encoders.ENCODERS
     assert catalog.TASK_GROUP == lwail.tasks.ENTRY_POINT_GROUP
     assert data_cli.D4RL_SIZE == lwail.data.random.D4RL_SIZE
 

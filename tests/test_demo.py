@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from lwail.config import LWAILConfig, scaled
-from lwail.experiments.demo import (
+from lwail.demo import (
     BUNDLED_EXPERT,
     DEMO_SUITE,
     record_demonstration,
@@ -26,9 +26,9 @@ from lwail.report.cells import with_settings
 from lwail.report.context import after_budget, longer_runs
 from lwail.report.frame import final_scores, load_results
 from lwail.report.tables import Budget
-from lwail.rl.encoders import train_task_encoder
 from lwail.runs import machine
 from lwail.tasks import get_task
+from lwail.training.encoders import train_task_encoder
 
 REPO = Path(__file__).resolve().parents[1]
 

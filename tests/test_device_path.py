@@ -20,7 +20,6 @@ import pytest
 import torch
 
 from lwail.config import CriticConfig
-from lwail.fast.loop import Agents, SingleAgent
 from lwail.fast.scoring import CachedRewards, SeedRewards
 from lwail.fast.seed_buffers import SeedBuffers
 from lwail.fast.stacked import StackedTD3
@@ -28,6 +27,7 @@ from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig, Phi
 from lwail.rl.rewards import WassersteinReward
 from lwail.rl.td3 import TD3, CompileMode, TD3Config
 from lwail.runs import Run, TrainStats
+from lwail.training.loop import Agents, SingleAgent
 
 HOST_READS = ("item", "tolist", "numpy", "__bool__", "__float__", "__int__", "__index__")
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from lwail.rl.evaluation import evaluate
 from lwail.tasks import get_task
+from lwail.training.evaluation import evaluate
 
 
 def test_evaluation_reports_the_squared_action_norm_per_step_it_sent_the_env():

@@ -9,7 +9,6 @@ import pytest
 import torch
 
 from lwail.errors import UserError
-from lwail.rl.encoders import BUNDLED_ENCODERS
 from lwail.rl.icvf import (
     GoalSampler,
     ICVFBatch,
@@ -18,9 +17,10 @@ from lwail.rl.icvf import (
     expectile_loss,
     load_encoder,
     save_encoder,
-    train_icvf,
 )
 from lwail.tasks import get_task
+from lwail.training.encoders import BUNDLED_ENCODERS
+from lwail.training.icvf import train_icvf
 
 
 def test_expectile_loss_weights_by_advantage_sign():
@@ -100,7 +100,7 @@ def test_corrupt_or_foreign_encoder_files_are_refused(tmp_path):
 def test_auto_takes_a_cache_at_the_run_budget_then_a_bundled_encoder_of_that_budget(
     tmp_path, monkeypatch
 ):
-    import lwail.rl.encoders as encoders
+    import lwail.training.encoders as encoders
 
     task, config = get_task("hopper"), ICVFConfig()
     monkeypatch.setenv("LWAIL_CACHE", str(tmp_path / "cache"))
@@ -133,7 +133,7 @@ def test_paper_scale_without_a_paper_budget_encoder_is_refused_in_one_line(
 @pytest.mark.parametrize("name", ["hopper", "halfcheetah", "walker2d", "maze2d-medium-dense"])
 def test_paper_and_quick_scale_take_the_authors_200k_step_icvf(name):
     from lwail.config import LWAILConfig, scaled
-    from lwail.rl.encoders import icvf_steps
+    from lwail.training.encoders import icvf_steps
 
     assert icvf_steps(LWAILConfig(task=name), get_task(name)) == 200_000
     assert icvf_steps(scaled(LWAILConfig(task=name), "quick"), get_task(name)) == 200_000
@@ -185,7 +185,7 @@ TRAIN_SCRIPT = """
 import sys
 from pathlib import Path
 import torch
-from lwail.rl.encoders import train_task_encoder
+from lwail.training.encoders import train_task_encoder
 from lwail.rl.icvf import ICVFConfig
 from lwail.tasks import get_task
 torch.set_num_threads(1)
@@ -202,7 +202,7 @@ def test_icvf_training_killed_and_resumed_equals_an_uninterrupted_one_bit_for_bi
     import sys
     import time
 
-    from lwail.rl.encoders import checkpoint_path
+    from lwail.training.encoders import checkpoint_path
 
     def train(out: Path) -> subprocess.Popen:
         return subprocess.Popen([sys.executable, "-c", TRAIN_SCRIPT, str(out)], env=os.environ)
@@ -248,7 +248,7 @@ def untrained_hopper_phi(tmp_path_factory, hopper_expert) -> Path:
     """An untrained phi (an ICVF's init, seed 0) and its check, on the smoke-size random data."""
     from lwail.cli import main
     from lwail.data.random import random_dataset
-    from lwail.rl.encoder_check import untrained_phi
+    from lwail.training.encoder_check import untrained_phi
 
     random_dataset(get_task("hopper"), size=3000)
     path = tmp_path_factory.mktemp("untrained") / "phi.pt"
@@ -260,7 +260,7 @@ def untrained_hopper_phi(tmp_path_factory, hopper_expert) -> Path:
 def test_the_check_calls_an_untrained_phi_untrained_and_writes_its_numbers(
     untrained_hopper_phi, capsys
 ):
-    from lwail.rl.encoders import check_path
+    from lwail.training.encoders import check_path
 
     record = json.loads(check_path(untrained_hopper_phi).read_text())
     assert record["passes"] is False
@@ -271,7 +271,7 @@ def test_the_check_calls_an_untrained_phi_untrained_and_writes_its_numbers(
 
 
 def test_verdict_needs_every_measured_threshold():
-    from lwail.rl.encoder_check import verdict
+    from lwail.training.encoder_check import verdict
 
     trained = {"cka_to_init": 0.1, "step_over_raw": 0.4, "saturated_over_expert": 0.9}
     assert verdict(trained) == (True, [])  # the probe is reported, not judged

@@ -15,11 +15,11 @@ from lwail.config import CriticConfig
 from lwail.experiments.registry import get_method
 from lwail.methods import run_method, run_method_seeds
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.encoders import Identity
-from lwail.rl.learner import compile_mode
+from lwail.rl.embedding import Identity
 from lwail.rl.rewards import WassersteinReward
 from lwail.rl.td3 import TD3
 from lwail.tasks import get_task
+from lwail.training.learner import compile_mode
 
 CURVE_COLUMNS = {
     "step",

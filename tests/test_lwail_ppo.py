@@ -18,7 +18,7 @@ from lwail.experiments.registry import get_method
 from lwail.methods import run_method
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.critic import pseudo_reward
-from lwail.rl.encoders import Identity
+from lwail.rl.embedding import Identity
 from lwail.rl.rewards import WassersteinReward
 from lwail.tasks import get_task
 

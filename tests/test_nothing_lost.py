@@ -18,11 +18,11 @@ import pytest
 import torch
 from helpers import run_cli
 
-import lwail.fast.loop
+import lwail.training.loop
+from lwail.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 from lwail.data.store import make_episode, save_dataset
 from lwail.errors import UserError
-from lwail.experiments.checkpoint import load_checkpoint, save_checkpoint
-from lwail.runs import CHECKPOINT, Run, read_status
+from lwail.runs import Run, read_status
 from lwail.tasks import get_task
 
 REPO = Path(__file__).resolve().parents[1]
@@ -189,7 +189,7 @@ def test_the_cli_refuses_a_td3_checkpoint_with_an_edited_step(
     capsys, tmp_path, monkeypatch, hopper_expert
 ):
     out = tmp_path / "td3"
-    save = lwail.fast.loop.save_checkpoint
+    save = lwail.training.loop.save_checkpoint
 
     def save_then_stop(run, at, stats_log, parts):
         save(run, at, stats_log, parts)
@@ -197,7 +197,7 @@ def test_the_cli_refuses_a_td3_checkpoint_with_an_edited_step(
             raise KeyboardInterrupt
 
     with monkeypatch.context() as patch:
-        patch.setattr(lwail.fast.loop, "save_checkpoint", save_then_stop)
+        patch.setattr(lwail.training.loop, "save_checkpoint", save_then_stop)
         with pytest.raises(KeyboardInterrupt):
             run_cli(capsys, *td3_command(out))
     capsys.readouterr()  # the interrupted run's progress bar

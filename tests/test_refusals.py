@@ -28,8 +28,8 @@ from helpers import run_cli
 
 import lwail.io
 import lwail.memory
-from lwail.rl.encoders import check_path
 from lwail.rl.td3 import Actor, save_actor
+from lwail.training.encoders import check_path
 
 MEMORY = 4 * 2**30
 """The machine memory the cases run against: the estimates' refusals must not hang on the

@@ -10,11 +10,11 @@ import pytest
 
 from lwail.config import OffPolicyConfig, scaled
 from lwail.errors import RunFailed
-from lwail.fast.loop import train_off_policy
 from lwail.io import atomic_path, write_json
 from lwail.methods import Method, run_method
 from lwail.rl.rewards import EnvReward
 from lwail.runs import read_status
+from lwail.training.loop import train_off_policy
 
 
 class DivergingReward(EnvReward):

@@ -559,7 +559,7 @@ def maze_reward(expert: np.ndarray) -> Any:
 
     from lwail.config import CriticConfig
     from lwail.envs.maze2d import layout
-    from lwail.rl.encoders import Identity
+    from lwail.rl.embedding import Identity
     from lwail.rl.rewards import WassersteinReward
 
     torch.manual_seed(0)

@@ -15,7 +15,7 @@ from lwail.fast.scoring import CachedRewards, SeedRewards
 from lwail.fast.seed_buffers import SeedBuffers
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.critic import Critic
-from lwail.rl.encoders import Identity
+from lwail.rl.embedding import Identity
 from lwail.rl.icvf import Phi
 from lwail.rl.rewards import WassersteinReward
 

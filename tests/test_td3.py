@@ -9,6 +9,7 @@ import pytest
 import torch
 from torch import nn
 
+from lwail.fast.backprop import HAND_GRADIENTS
 from lwail.fast.stacked import StackedTD3
 from lwail.rl.td3 import TD3, Batch, CompileMode, TD3Config
 
@@ -41,7 +42,7 @@ def agent(
         generator=torch.Generator().manual_seed(seed),
         fused=fused,
         compile_mode=compile_mode,
-        hand_gradients=hand_gradients,
+        hand_gradients=HAND_GRADIENTS if hand_gradients else None,
     )
 
 
@@ -126,7 +127,7 @@ def test_fused_adam_matches_the_per_parameter_loop():
 )
 def test_fast_update_matches_plain_autograd(fast: dict):
     fast_agent, plain = agent(**fast), agent(hand_gradients=False)
-    assert fast_agent.hand_gradients == fast.get("hand_gradients", True)
+    assert (fast_agent.hand_gradients is HAND_GRADIENTS) == fast.get("hand_gradients", True)
     assert not plain.hand_gradients and plain.compile_mode is None
     for step in range(20):  # 10 actor steps
         got, expected = fast_agent.update(batch(step)), plain.update(batch(step))

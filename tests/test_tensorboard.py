@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from lwail.experiments.checkpoint import load_checkpoint, save_checkpoint
+from lwail.checkpoint import load_checkpoint, save_checkpoint
 from lwail.experiments.registry import get_method
 from lwail.methods import run_method
 from lwail.runs import Run

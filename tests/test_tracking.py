@@ -17,7 +17,7 @@ from helpers import run_cli
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams import metadata
 
-import lwail.fast.loop
+import lwail.training.loop
 from lwail.runs import HPARAM_METRICS, Run, Tracking, tracking
 
 
@@ -141,7 +141,7 @@ def test_a_resumed_run_says_from_which_step_in_one_line(
 ):
     out = tmp_path / "run"
     args = ["train", "td3", "--scale", "smoke", "--steps", "1000", "--set", "eval_every=500"]
-    save = lwail.fast.loop.save_checkpoint
+    save = lwail.training.loop.save_checkpoint
 
     def save_then_stop(run, step, stats_log, parts):
         save(run, step, stats_log, parts)
@@ -149,7 +149,7 @@ def test_a_resumed_run_says_from_which_step_in_one_line(
             raise KeyboardInterrupt
 
     with monkeypatch.context() as patch:
-        patch.setattr(lwail.fast.loop, "save_checkpoint", save_then_stop)
+        patch.setattr(lwail.training.loop, "save_checkpoint", save_then_stop)
         with pytest.raises(KeyboardInterrupt):
             run_cli(capsys, *args, "--out", str(out))
     capsys.readouterr()

@@ -1,13 +1,13 @@
-"""The off-policy loop's hooks (lwail/fast/loop.py): an env wrapper on the training env only."""
+"""The off-policy loop's hooks (lwail/training/loop.py): an env wrapper on the training env only."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 
 from lwail.config import OffPolicyConfig
-from lwail.fast.loop import train_off_policy
 from lwail.rl.rewards import TRUE_REWARD, EnvReward
 from lwail.runs import Run
+from lwail.training.loop import train_off_policy
 
 
 def test_trainer_wraps_only_the_training_env_and_logs_true_returns(tmp_path):

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import argparse
 
+from lwail.catalog import task_names
 from lwail.errors import UserError
-from lwail.experiments.catalog import task_names
 from lwail.parsing import budget, non_negative_number, path_name, path_text, positive_int, seed
 
 D4RL_SIZE = 1_000_000

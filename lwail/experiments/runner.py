@@ -7,7 +7,7 @@ Resuming is by the run folders, not by Tune's experiment state, so it works the 
 executors and across crashes: a trial whose status.json says `complete` is not run again
 (checked before scheduling and again when the trial starts); any other trial (`running` when the
 runner was killed, `failed`, no folder) runs again in its folder: the off-policy methods and
-IQ-Learn resume from the checkpoint of their last evaluation (`lwail.experiments.checkpoint`), so
+IQ-Learn resume from the checkpoint of their last evaluation (`lwail.checkpoint`), so
 does a trial Ray retries after a crash; the PPO-based methods resume from their last evaluation too,
 their envs starting new episodes; BC starts over from step 0.
 

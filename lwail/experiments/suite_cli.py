@@ -24,7 +24,7 @@ def _names(text: str) -> list[str]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `suite` command group; each leaf sets `func(args) -> int`."""
-    from lwail.experiments.catalog import SCALES, task_names
+    from lwail.catalog import SCALES, task_names
     from lwail.experiments.suites import suite_names
 
     suite = subparsers.add_parser("suite", help="the paper's tables and figures as grids of runs")

@@ -1,4 +1,5 @@
-"""TD3's gradients written out for its ReLU MLPs: the update's default (`lwail.rl.td3`).
+"""TD3's gradients written out for its ReLU MLPs: the fast loop's (`HAND_GRADIENTS`, which a
+`lwail.rl.td3.TD3` opts into), beside autograd's of its losses, which define them.
 
 Why by hand: on CPU a TD3 update of 256-wide networks is a dozen matmuls near the core's float32
 peak, and autograd's work around them (graph nodes, gradient accumulation, a fresh buffer per
@@ -21,6 +22,7 @@ import torch
 from torch import Tensor
 
 from lwail.rl.nets import Layers, forward
+from lwail.rl.td3 import Batch, TD3Update
 
 
 def backward(
@@ -71,3 +73,21 @@ def actor_gradients(actor: Layers, q1: Layers, obs: Tensor, max_action: float) -
     grad_pre_tanh = grad_action * (max_action * (1.0 - squashed * squashed))
     backward(actor, actor_inputs, grad_pre_tanh, weights=True, to_input=False)
     return -q.squeeze(-1).mean(-1)
+
+
+class HandGradients:
+    """`lwail.rl.td3.HandGradients` by the functions above: TD3's update with its gradients
+    written out. A `TD3` built with `hand_gradients=HAND_GRADIENTS` runs it."""
+
+    def critic(self, update: TD3Update, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """`critic_loss`'s gradients, into the critics' `.grad`; its losses and Q1's mean."""
+        x = torch.cat([batch.obs, batch.actions], -1)
+        target = update.target(batch, noise)
+        return critic_gradients(update.layers["q1"], update.layers["q2"], x, target)
+
+    def actor(self, update: TD3Update, obs: Tensor) -> Tensor:
+        """`actor_loss`'s gradients, into the actor's `.grad`; its loss."""
+        return actor_gradients(update.layers["actor"], update.layers["q1"], obs, update.max_action)
+
+
+HAND_GRADIENTS = HandGradients()

@@ -21,7 +21,7 @@ from torch import Tensor, nn
 from lwail.fast.stacked import StackedCritics
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.critic import Critic, pseudo_reward
-from lwail.rl.encoders import embed
+from lwail.rl.embedding import embed
 from lwail.rl.rewards import RewardSource, WassersteinReward
 from lwail.rl.td3 import Batch
 

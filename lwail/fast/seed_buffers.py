@@ -1,5 +1,5 @@
 """K seeds' replay buffers as one tensor (`SeedBuffers`), for the lockstep loop
-(`lwail.fast.loop`)."""
+(`lwail.training.loop`)."""
 
 from __future__ import annotations
 

@@ -168,7 +168,7 @@ UNTRAINED_STEPS = 20_000
 
 
 def encoder_check(config: str) -> str:
-    """A run's encoder check as its config.json records it (`lwail.rl.encoders`): PASSES,
+    """A run's encoder check as its config.json records it (`lwail.training.encoders`): PASSES,
     FAILS, or NOT_CHECKED (older runs, and encoders never checked)."""
     check = json.loads(config).get("encoder_check")
     if not isinstance(check, dict):

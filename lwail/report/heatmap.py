@@ -85,7 +85,7 @@ def repository_path(recorded: str) -> Path | None:
 
 
 def _encoder(config: dict[str, Any]) -> Any:
-    from lwail.rl.encoders import Identity
+    from lwail.rl.embedding import Identity
     from lwail.rl.icvf import load_encoder
 
     name = config.get("encoder_path") or config.get("encoder")

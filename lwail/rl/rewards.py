@@ -1,6 +1,6 @@
 """Where a TD3 learner's reward comes from: the env's, its sigmoid, or LWAIL's critic.
 
-The off-policy loop (`lwail.algorithm.train_reference`, `lwail.fast.loop`) is the same for all
+The off-policy loop (`lwail.algorithm.train_reference`, `lwail.training.loop`) is the same for all
 three; only this object differs. A
 reward source scores sampled batches, runs its own update schedule after each env step, and
 reports the per-step pseudo-reward at evaluation (Figures 8 and 9).
@@ -21,7 +21,7 @@ from lwail.io import write_with
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.contrastive import CURLEncoder
 from lwail.rl.critic import Critic, critic_loss, pseudo_reward
-from lwail.rl.encoders import embed
+from lwail.rl.embedding import embed
 from lwail.rl.td3 import Batch
 
 if TYPE_CHECKING:
@@ -57,7 +57,7 @@ class RewardSource(Protocol):
         ...
 
     def checkpoint(self, buffer: ReplayBuffer) -> dict[str, Any]:
-        """The source's state for a checkpoint (`lwail.experiments.checkpoint`), `buffer` the one it
+        """The source's state for a checkpoint (`lwail.checkpoint`), `buffer` the one it
         sees."""
         ...
 

@@ -13,14 +13,13 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, Protocol
 
 import torch
 from torch import Tensor, nn
 
 from lwail.bounds import BUDGET, DISCOUNT, NON_NEGATIVE, POSITIVE, FieldBounds
 from lwail.errors import UserError, first_line
-from lwail.fast import backprop
 from lwail.io import write_with
 from lwail.rl.nets import Layers, forward, linear_layers, mlp
 
@@ -158,14 +157,24 @@ def compiled(function: Callable[..., Any], mode: CompileMode | None) -> Callable
     return function if mode is None else torch.compile(function, mode=mode, dynamic=False)
 
 
+class HandGradients(Protocol):
+    """TD3's gradients taken other than by autograd of its losses: `critic` and `actor` fill the
+    `.grad` of the update's layers as `critic_loss(...).sum().backward()` and the actor's
+    would, and return the same stats. `lwail.fast.backprop.HAND_GRADIENTS` is the one there is."""
+
+    def critic(self, update: TD3Update, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]: ...
+
+    def actor(self, update: TD3Update, obs: Tensor) -> Tensor: ...
+
+
 class TD3Update:
     """TD3's update of a learner whose networks are `layers`: `TD3`, or K seeds stacked
     (`lwail.fast.stacked.StackedTD3`), whose batches are (K, B, ...) and whose losses are (K,).
 
     The losses (`critic_loss`, `actor_loss`) define the update and autograd takes their
-    gradients; with `hand_gradients` the gradients are written out instead (`critic_gradients`,
-    `actor_gradients`, `lwail.fast.backprop`: faster on CPU, bench/README.md). Either is bound
-    once, under torch.compile (`compile_mode`) or as it is."""
+    gradients; with `hand_gradients` (`HandGradients`) they are written out instead, by a fast
+    path that lives above this module (`lwail.fast.backprop`: faster on CPU, bench/README.md).
+    Either is bound once, under torch.compile (`compile_mode`) or as it is."""
 
     config: TD3Config
     updates: int
@@ -216,18 +225,6 @@ class TD3Update:
         """-Q1(s, pi(s)), averaged over the batch: the deterministic policy gradient's loss."""
         return -self.q("q1", torch.cat([obs, self.policy("actor", obs)], -1)).mean(-1)
 
-    def critic_gradients(self, batch: Batch, noise: Tensor) -> tuple[Tensor, Tensor]:
-        """`critic_loss`, its gradients written out (`lwail.fast.backprop`)."""
-        x = torch.cat([batch.obs, batch.actions], -1)
-        target = self.target(batch, noise)
-        return backprop.critic_gradients(self.layers["q1"], self.layers["q2"], x, target)
-
-    def actor_gradients(self, obs: Tensor) -> Tensor:
-        """`actor_loss`, the actor's gradients written out (`lwail.fast.backprop`)."""
-        return backprop.actor_gradients(
-            self.layers["actor"], self.layers["q1"], obs, self.max_action
-        )
-
     def update_targets(self) -> None:
         """Polyak averaging of the target networks toward the online ones."""
         nets = ("actor", "q1", "q2")
@@ -236,16 +233,18 @@ class TD3Update:
         with torch.no_grad():
             torch._foreach_lerp_(targets, online, self.config.tau)
 
-    def compile_steps(self, mode: CompileMode | None, hand_gradients: bool) -> None:
+    def compile_steps(self, mode: CompileMode | None, hand_gradients: HandGradients | None) -> None:
         """Bind the gradient functions, hand-written or autograd's, under torch.compile in
         `mode` or as they are. The optimizer steps and the target update stay eager: each is
         one multi-tensor kernel already (fused Adam, `_foreach_lerp_`), and dynamo does not
         trace fused Adam (compiled, it broke the graph there and ran it eagerly anyway)."""
         self.compile_mode, self.hand_gradients = mode, hand_gradients
-        if hand_gradients:
+        if hand_gradients is not None:
             # pure tensor code, no autograd: each compiles to one graph
-            self._critic_gradients = compiled(self.critic_gradients, mode)
-            self._actor_gradients = compiled(self.actor_gradients, mode)
+            self._critic_gradients = compiled(
+                lambda batch, noise: hand_gradients.critic(self, batch, noise), mode
+            )
+            self._actor_gradients = compiled(lambda obs: hand_gradients.actor(self, obs), mode)
         else:
             self._critic_loss = compiled(self.critic_loss, mode)
             self._actor_loss = compiled(self.actor_loss, mode)
@@ -302,13 +301,13 @@ class TD3(TD3Update):
         generator: torch.Generator | None = None,
         fused: bool = True,
         compile_mode: CompileMode | None = None,
-        hand_gradients: bool = False,
+        hand_gradients: HandGradients | None = None,
     ) -> None:
         """`fused`: Adam's fused kernel (one pass over all parameters). `compile_mode`: compute
         the gradients under torch.compile. `hand_gradients`: the gradients written out
-        (`lwail.fast.backprop`, the fast loop's) rather than autograd's of `critic_loss` and
-        `actor_loss`, which define them. Tests show each matches the plain per-op autograd path
-        to float tolerance."""
+        (`lwail.fast.backprop.HAND_GRADIENTS`, the fast loop's) rather than autograd's of
+        `critic_loss` and `actor_loss`, which define them. Tests show each matches the plain
+        per-op autograd path to float tolerance."""
         self.config = config
         self.generator = generator
         self.actor = Actor(obs_dim, act_dim, max_action, config.hidden).to(device)

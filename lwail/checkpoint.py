@@ -1,8 +1,8 @@
 """Mid-run checkpoints: a run's whole state at its last evaluation, from which the same command
 resumes it as if it had never stopped.
 
-`<run>/checkpoint.pt` (`lwail.runs.CHECKPOINT`) is rewritten atomically after every evaluation
-of the off-policy loop (`lwail.fast.loop`: LWAIL and its variants, TD3, PWIL) and of IQ-Learn's
+`<run>/checkpoint.pt` (`CHECKPOINT`) is rewritten atomically after every evaluation
+of the off-policy loop (`lwail.training.loop`: LWAIL and its variants, TD3, PWIL) and of IQ-Learn's
 (`baselines.iqlearn`), and deleted when the run completes (`--keep-checkpoint` keeps it). It
 holds tensors (numpy arrays become tensors) and plain containers only, and loads with
 `torch.load(weights_only=True)`: a checkpoint cannot run code. It carries its run's identity
@@ -35,7 +35,7 @@ import hashlib
 import json
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import mujoco
@@ -45,7 +45,13 @@ from tqdm import tqdm
 
 from lwail.errors import UserError
 from lwail.io import write_with
-from lwail.runs import CHECKPOINT, Run, TrainStats
+
+if TYPE_CHECKING:
+    from lwail.runs import Run, TrainStats
+
+CHECKPOINT = "checkpoint.pt"
+"""A resumable run's state at its last evaluation (`lwail.checkpoint`), in its folder
+until the run completes."""
 
 FORMAT = 2
 """The checkpoint layout this version writes and reads; 2 added `identity`."""

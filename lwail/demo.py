@@ -98,9 +98,9 @@ def run_demo(config: DemoConfig) -> Path:
     from lwail.experiments.suites import load_suite, plan
     from lwail.io import check_writable_folder, write_json
     from lwail.report.build import build_report
-    from lwail.rl.encoders import icvf_cache_path, icvf_steps, train_task_encoder
     from lwail.runs import git_commit, machine, read_status
     from lwail.tasks import ICVF_STEPS, get_task
+    from lwail.training.encoders import icvf_cache_path, icvf_steps, train_task_encoder
 
     if not config.expert.is_file():
         raise UserError(

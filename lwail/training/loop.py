@@ -12,7 +12,7 @@ TD3 updates stacked into one (`lwail.fast.stacked`). Its TD3 takes the hand-writ
 (`lwail.fast.backprop`).
 
 A plain run saves a checkpoint after every evaluation and resumes from it when its folder
-holds one (`lwail.experiments.checkpoint`); batched seeds do neither.
+holds one (`lwail.checkpoint`); batched seeds do neither.
 """
 
 from __future__ import annotations
@@ -26,20 +26,20 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import OffPolicyConfig
-from lwail.experiments.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.fast.profiling import Stopwatch
 from lwail.fast.scoring import SeedRewards
 from lwail.fast.seed_buffers import SeedBuffers
 from lwail.fast.stacked import StackedTD3
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer, to_device
-from lwail.rl.evaluation import Evaluations, scorer_on
-from lwail.rl.learner import make_agent, matmul_precision
 from lwail.rl.rewards import TRUE_REWARD, RewardSource
 from lwail.rl.td3 import TD3, Batch
 from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
 from lwail.tasks import get_task
+from lwail.training.evaluation import Evaluations, scorer_on
+from lwail.training.learner import make_agent, matmul_precision
 
 
 def train_off_policy(

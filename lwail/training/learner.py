@@ -12,6 +12,7 @@ from contextlib import contextmanager
 import torch
 
 from lwail.config import COMPILE_MIN_UPDATES, OffPolicyConfig
+from lwail.fast.backprop import HAND_GRADIENTS
 from lwail.rl.td3 import TD3, CompileMode
 from lwail.tasks import get_task
 
@@ -36,7 +37,7 @@ def make_agent(config: OffPolicyConfig, hand_gradients: bool = False) -> TD3:
         device=device,
         generator=generator,
         compile_mode=compile_mode(config),
-        hand_gradients=hand_gradients,
+        hand_gradients=HAND_GRADIENTS if hand_gradients else None,
     )
 
 

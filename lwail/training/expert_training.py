@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from lwail.config import OffPolicyConfig, to_dict, validate
-from lwail.fast.loop import train_off_policy
 from lwail.rl.rewards import EnvReward
 from lwail.rl.td3 import TD3, save_actor
 from lwail.runs import Run, read_status
+from lwail.training.loop import train_off_policy
 
 
 def train_expert(config: OffPolicyConfig, run_dir: Path, actor_path: Path, command: str) -> Path:

@@ -1,5 +1,5 @@
-"""What installed packages add to lwail through entry points (`lwail.experiments.registry` reads the
-`lwail.methods` group, `lwail.tasks` the `lwail.tasks` group)."""
+"""What installed packages add to lwail through entry points (`lwail.experiments.registry` reads
+the `lwail.methods` group, `lwail.tasks` the `lwail.tasks` group)."""
 
 from __future__ import annotations
 
@@ -26,3 +26,9 @@ def entry_point_objects(group: str, kind: type[T]) -> list[T]:
             )
         found.extend(objects)
     return found
+
+
+def has_plugins(group: str) -> bool:
+    """Whether an installed package declares entry points in `group` (read from the packages'
+    metadata, without importing them)."""
+    return bool(entry_points(group=group))

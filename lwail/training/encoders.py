@@ -19,35 +19,19 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from torch import Tensor, nn
+from torch import nn
 
 from lwail.config import EncoderConfig
 from lwail.data.random import D4RL_SIZE, random_dataset_id
 from lwail.errors import UserError
 from lwail.paths import cache_dir, package_file
 from lwail.rl.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pwdice
-from lwail.rl.icvf import (
-    CHECKPOINT_EVERY,
-    ICVFConfig,
-    Phi,
-    load_encoder,
-    save_encoder,
-    train_icvf,
-)
+from lwail.rl.embedding import Identity
+from lwail.rl.icvf import ICVFConfig, Phi, load_encoder, save_encoder
 from lwail.tasks import Task
+from lwail.training.icvf import CHECKPOINT_EVERY, train_icvf
 
 BUNDLED_ENCODERS = package_file("bundled", "encoders")
-
-
-class Identity(nn.Module):
-    """The `none` encoder: phi(s) = s."""
-
-    def __init__(self, obs_dim: int) -> None:
-        super().__init__()
-        self.dim = obs_dim
-
-    def forward(self, obs: Tensor) -> Tensor:
-        return obs
 
 
 AUTO_TRAIN_MAX_STEPS = 20_000
@@ -153,13 +137,13 @@ def train_task_encoder(
 
     One process writes `path` at a time (a lock beside it). The training state is checkpointed
     beside it (`checkpoint_path`) and the same call resumes from it; it is removed once phi is
-    saved. Every 10k steps the log gains the encoder check's numbers (`lwail.rl.encoder_check`),
-    so that a user sees when the embedding leaves its init."""
+    saved. Every 10k steps the log gains the encoder check's numbers
+    (`lwail.training.encoder_check`), so that a user sees when the embedding leaves its init."""
     from lwail.data.demonstrations import transitions
     from lwail.data.random import random_dataset
     from lwail.data.store import load_episodes
     from lwail.lock import FolderLock
-    from lwail.rl.encoder_check import ProbeStates, embedding_numbers, velocity_count
+    from lwail.training.encoder_check import ProbeStates, embedding_numbers, velocity_count
 
     lock = FolderLock(path.parent, name=f".{path.name}.lock")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -268,12 +252,6 @@ def pwdice_encoder(task: Task, config: EncoderConfig, device: str) -> nn.Module:
     return load_pwdice(path, task.obs_dim)
 
 
-def embed(encoder: nn.Module, obs: Tensor) -> Tensor:
-    """phi(obs) without gradients: the encoder is frozen downstream."""
-    with torch.no_grad():
-        return encoder(obs)
-
-
 def check_path(encoder: Path) -> Path:
     """Where an encoder's check is written: `<name>.check.json` beside it."""
     return encoder.with_name(f"{encoder.stem}.check.json")
@@ -284,13 +262,13 @@ def file_digest(path: Path) -> str:
 
 
 def check_encoder(path: Path, task: Task, dataset_size: int = D4RL_SIZE) -> dict[str, Any]:
-    """Run the encoder check (`lwail.rl.encoder_check`) of the phi at `path` on the task's
+    """Run the encoder check (`lwail.training.encoder_check`) of the phi at `path` on the task's
     random transitions (D4RL's 1M) and, where they are local, its expert episodes (the reward
     probe).
     Returns the record `lwail icvf check` writes beside the encoder; `recorded_check` reads it."""
     from lwail.data.demonstrations import transitions
     from lwail.data.store import load_episodes, local_dataset_ids
-    from lwail.rl.encoder_check import THRESHOLDS, check_numbers, verdict
+    from lwail.training.encoder_check import THRESHOLDS, check_numbers, verdict
 
     phi = load_encoder(path, task.obs_dim)
     random_id = random_dataset_id(task, dataset_size)
