@@ -4,8 +4,9 @@ WDAIL on frozen ICVF embeddings (Table 8), with SB3's PPO as the generator.
 As the release (mingzhangPHD/Adversarial-Imitation-Learning, `WDAIL/ppo_wdail_BL`) runs it:
 - critic D: MLP 100-100 tanh, scalar out, Adam lr 1e-3, on (s, a) with s normalized by the
   generator's running observation statistics (expert states by the same statistics);
-- loss -(E_E[tanh D] - E_pi[tanh D]) + 10 * GP (`lwail.rl.critic.gradient_penalty`); D is pushed
-  up on the expert;
+- loss -(E_E[tanh D] - E_pi[tanh D]) + 10 * GP; D is pushed up on the expert. D is LWAIL's
+  critic class and loss (`lwail.rl.critic`; `wdail_critic`): tanh layers, the expert's side
+  high, and the plain penalty (`gradient_penalty`, autograd through the input);
 - after each PPO rollout, `critic.warmup_steps` (100) minibatch steps for the first
   `critic.warmup_rollouts` (9) rollouts, then `critic.steps` (5), each on 128 of the rollout's
   pairs against 128 expert pairs; then the whole rollout is rewarded with the updated critic,
@@ -55,7 +56,6 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from stable_baselines3.common import logger as sb3_logger
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
@@ -82,21 +82,22 @@ from lwail.errors import UserError
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.critic import gradient_penalty
+from lwail.rl.critic import (
+    REWARD_FORMS,
+    Critic,
+    InputForm,
+    RewardForm,
+    RewardTransform,
+    critic_loss,
+)
 from lwail.rl.encoders import embed, encoder_for
 from lwail.rl.evaluation import Evaluations
-from lwail.rl.nets import mlp
 from lwail.runs import Run, check_finite
 from lwail.tasks import get_task
 
-RewardForm = Literal["exp", "sigmoid", "identity", "softplus"]
-REWARD_FORMS: dict[str, Callable[[Tensor], Tensor]] = {
-    "exp": torch.exp,
-    "sigmoid": torch.sigmoid,
-    "identity": lambda d: d,
-    "softplus": F.softplus,  # -log(1 - sigmoid(D)), GAIL's form
-}
 CriticInput = Literal["state-action", "state-pair"]
+INPUT_FORMS: dict[CriticInput, InputForm] = {"state-action": "state-action", "state-pair": "concat"}
+"""The critic's input form (`lwail.rl.critic.pair_input`) of each `WDAILCriticConfig.input`."""
 
 
 @dataclass(frozen=True)
@@ -157,42 +158,21 @@ class WDAILICVFConfig(WDAILConfig, EncoderConfig):
     generator as WDAIL's; the encoder as LWAIL's."""
 
 
-class WDAILCritic(nn.Module):
-    """D(x): MLP with tanh hidden layers, scalar out. (B, D) -> (B,)."""
-
-    def __init__(self, in_dim: int, hidden: tuple[int, ...]) -> None:
-        super().__init__()
-        self.net = mlp(in_dim, hidden, 1, activation=nn.Tanh)
-
-    def forward(self, x: Tensor) -> Tensor:
-        return self.net(x).squeeze(-1)
-
-
-def wdail_critic_loss(
-    critic: nn.Module,
-    x_expert: Tensor,
-    x_agent: Tensor,
-    gp_coef: float,
-    generator: torch.Generator | None = None,
-) -> tuple[Tensor, dict[str, float]]:
-    """-(mean tanh D(expert) - mean tanh D(agent)) + GP: minimizing it raises D on the expert.
-    `x_expert`, `x_agent`: (B, D) critic inputs."""
-    d_expert, d_agent = critic(x_expert), critic(x_agent)
-    wasserstein = torch.tanh(d_expert).mean() - torch.tanh(d_agent).mean()
-    penalty = gradient_penalty(critic, x_expert, x_agent, gp_coef, generator)
-    loss = -wasserstein + penalty
-    return loss, {
-        "critic/loss": loss.item(),
-        "critic/wasserstein": wasserstein.item(),
-        "critic/gradient_penalty": penalty.item(),
-        "critic/d_expert": d_expert.mean().item(),
-        "critic/d_agent": d_agent.mean().item(),
-    }
-
-
-def wdail_reward(d: Tensor, form: str) -> Tensor:
-    """The learner's reward from critic values D (same shape)."""
-    return REWARD_FORMS[form](d)
+def wdail_critic(
+    feature_dim: int, action_dim: int, config: WDAILCriticConfig, reward_form: RewardForm
+) -> Critic:
+    """D as the release builds it: `config.hidden` tanh layers on (s, a) or (s, s') (what the
+    critic sees of a state is `feature_dim` wide), pushed up on the expert, the learner's reward
+    `reward_form` of D."""
+    return Critic(
+        feature_dim,
+        config.hidden,
+        INPUT_FORMS[config.input],
+        action_dim=action_dim,
+        activation=nn.Tanh,
+        reward_transform=RewardTransform("high", reward_form),
+        symbol="d",
+    )
 
 
 StateFeatures = Callable[[np.ndarray], Tensor]
@@ -217,7 +197,7 @@ class CriticOnRollout(BaseCallback):
         self,
         *,
         config: WDAILCriticConfig,
-        reward_form: str,
+        reward_form: RewardForm,
         demos: Demonstrations,
         buffer: ReplayBuffer,
         features: StateFeatures,
@@ -229,13 +209,13 @@ class CriticOnRollout(BaseCallback):
         seed: int,
     ) -> None:
         super().__init__()
-        self.config, self.reward_form, self.demos = config, reward_form, demos
+        self.config, self.demos = config, demos
         self.buffer, self.features, self.run = buffer, features, run
         self.normalizer, self.freeze_obs_norm_after = normalizer, freeze_obs_norm_after
         self.device = torch.device(device)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
-        second = buffer.actions.shape[1] if config.input == "state-action" else feature_dim
-        self.critic = WDAILCritic(feature_dim + second, config.hidden).to(self.device)
+        action_dim = buffer.actions.shape[1]
+        self.critic = wdail_critic(feature_dim, action_dim, config, reward_form).to(self.device)
         self.optimizer = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
         self.rollouts = 0
 
@@ -276,10 +256,10 @@ class CriticOnRollout(BaseCallback):
         """(N, D) critic inputs of raw transitions."""
         second = (
             torch.as_tensor(actions, dtype=torch.float32, device=self.device)
-            if self.config.input == "state-action"
+            if self.critic.input_form == "state-action"
             else self.features(next_obs)
         )
-        return torch.cat([self.features(obs), second], dim=1)
+        return self.critic.pair_input(self.features(obs), second)
 
     def _on_step(self) -> bool:
         return True
@@ -296,15 +276,20 @@ class CriticOnRollout(BaseCallback):
         for _ in range(c.warmup_steps if self.rollouts < c.warmup_rollouts else c.steps):
             agent = draw_indices(count, c.batch_size, self.generator)
             expert = draw_indices(len(x_expert), c.batch_size, self.generator)
-            loss, info = wdail_critic_loss(
-                self.critic, x_expert[expert], x_agent[agent], c.gp_coef, self.generator
+            loss, info = critic_loss(
+                self.critic,
+                x_expert[expert],
+                x_agent[agent],
+                c.gp_coef,
+                self.generator,
+                penalty="plain",  # as WDAIL's runs were made; the fast path rounds otherwise
             )
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
-            rows.append(info)
+            rows.append({key: value.item() for key, value in info.items()})
         with torch.no_grad():
-            rewards = wdail_reward(self.critic(x_agent), self.reward_form)
+            rewards = self.critic.reward_transform(self.critic(x_agent))
         self.rollouts += 1
         stats = {key: float(np.mean([row[key] for row in rows])) for key in rows[0]}
         stats |= {"critic/reward": rewards.mean().item(), "critic/updates": float(self.rollouts)}
@@ -329,7 +314,7 @@ def check_config(config: WDAILConfig) -> None:
             raise UserError(f"critic.{name} must be a positive integer, got {value!r}")
     if config.critic.warmup_rollouts < 0 or config.freeze_obs_norm_after < 0:
         raise UserError("critic.warmup_rollouts and freeze_obs_norm_after must be >= 0")
-    if config.critic.input not in ("state-action", "state-pair"):
+    if config.critic.input not in INPUT_FORMS:
         raise UserError("critic.input must be 'state-action' or 'state-pair'")
     if config.reward_form not in REWARD_FORMS:
         raise UserError(f"reward_form must be one of {', '.join(REWARD_FORMS)}")

@@ -2,8 +2,8 @@
 
 - `critic step`: one full-batch step of LWAIL's critic (ICVF phi's 256-wide embeddings, 4000
   expert and 4000 agent pairs, the paper's [64, 64] critic) with the gradient penalty taken
-  after the first layer (`lwail.rl.critic.critic_loss`) beside the plain penalty on the inputs
-  (`lwail.rl.critic.gradient_penalty`).
+  after the first layer (`lwail.rl.critic.critic_loss`'s default) beside the plain penalty on
+  the inputs (`penalty="plain"`, `lwail.rl.critic.gradient_penalty`).
 - `matmul`: a (256, 256) x (256, 256) float32 matmul with bias, as TD3's hidden layer on a
   batch, at `matmul_precision` 'highest' and 'medium'.
 - `td3 update`: TD3's update on Hopper-sized random batches with the hand-written gradients of
@@ -41,7 +41,7 @@ from lwail.fast.scoring import CachedRewards, SeedRewards  # noqa: E402
 from lwail.fast.seed_buffers import SeedBuffers  # noqa: E402
 from lwail.fast.stacked import StackedTD3  # noqa: E402
 from lwail.io import write_json, write_text  # noqa: E402
-from lwail.rl.critic import Critic, critic_loss, gradient_penalty  # noqa: E402
+from lwail.rl.critic import Critic, critic_loss  # noqa: E402
 from lwail.rl.icvf import Phi  # noqa: E402
 from lwail.rl.learner import matmul_precision  # noqa: E402
 from lwail.rl.rewards import WassersteinReward  # noqa: E402
@@ -73,7 +73,7 @@ def alternate(
 
 def critic_steps(rounds: int) -> dict[str, float]:
     torch.manual_seed(0)
-    critic = Critic(embed_dim=256)
+    critic = Critic(state_dim=256)
     optimizer = torch.optim.Adam(critic.parameters(), lr=1e-3)
     x_expert, x_agent = torch.randn(4000, 512), torch.randn(4000, 512)
     generator = torch.Generator().manual_seed(0)
@@ -84,8 +84,7 @@ def critic_steps(rounds: int) -> dict[str, float]:
         optimizer.step()
 
     def plain() -> None:
-        wasserstein = torch.tanh(critic(x_expert)).mean() - torch.tanh(critic(x_agent)).mean()
-        step(wasserstein + gradient_penalty(critic, x_expert, x_agent, 10.0, generator))
+        step(critic_loss(critic, x_expert, x_agent, 10.0, generator, penalty="plain")[0])
 
     def fast() -> None:
         step(critic_loss(critic, x_expert, x_agent, 10.0, generator)[0])

@@ -32,7 +32,7 @@ from lwail.errors import UserError, choose
 from lwail.memory import check_run
 from lwail.parsing import DEVICE, MAX_SEED
 from lwail.rl.contrastive import CURLConfig, PWDICEConfig
-from lwail.rl.critic import InputForm
+from lwail.rl.critic import StatePairForm
 from lwail.rl.icvf import ICVFConfig
 from lwail.rl.td3 import TD3Config
 
@@ -101,7 +101,7 @@ class CriticConfig:
     """Full-batch Adam steps per update (the release: 30)."""
     pretrain_steps: int = 2500
     """Full-batch steps on the first (random-action) transitions before RL starts."""
-    input_form: InputForm = "concat"
+    input_form: StatePairForm = "concat"
     """'concat': (phi(s), phi(s')), the paper; 'difference': (phi(s), phi(s') - phi(s)), the
     release's main runs."""
 

@@ -12,33 +12,32 @@ import torch
 from helpers import smoke_config
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecNormalize
-from torch import nn
 
 from baselines.common import make_ppo, make_venv
 from baselines.wdail import (
     CriticOnRollout,
     DeferredRewardVecEnv,
-    WDAILCritic,
+    WDAILCriticConfig,
     state_features,
-    wdail_critic_loss,
-    wdail_reward,
+    wdail_critic,
 )
 from lwail.data.demonstrations import expert_demonstrations
 from lwail.experiments.registry import get_method
 from lwail.methods import run_method
 from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.critic import REWARD_FORMS, RewardTransform, critic_loss
 from lwail.runs import Run
 from lwail.tasks import get_task
 
 
 def test_wdail_critic_separates_two_shifted_gaussians():
     torch.manual_seed(0)
-    critic = WDAILCritic(4, (100, 100))
+    critic = wdail_critic(2, 2, WDAILCriticConfig(), "exp")  # D(s, a), 100-100 tanh
     optimizer = torch.optim.Adam(critic.parameters(), lr=1e-3)
     generator = torch.Generator().manual_seed(0)
     expert, agent = torch.randn(256, 4) + 1.0, torch.randn(256, 4) - 1.0
     for _ in range(200):
-        loss, info = wdail_critic_loss(critic, expert, agent, 10.0, generator)
+        loss, info = critic_loss(critic, expert, agent, 10.0, generator, penalty="plain")
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -47,15 +46,15 @@ def test_wdail_critic_separates_two_shifted_gaussians():
     with torch.no_grad():
         d_expert, d_agent = critic(expert), critic(agent)
     for form in ("exp", "sigmoid", "identity", "softplus"):
-        assert wdail_reward(d_expert, form).mean() > wdail_reward(d_agent, form).mean()
+        assert REWARD_FORMS[form](d_expert).mean() > REWARD_FORMS[form](d_agent).mean()
 
 
 def test_wdail_gradient_penalty_vanishes_for_a_unit_lipschitz_linear_critic():
-    critic = nn.Linear(2, 1)
+    critic = wdail_critic(1, 1, WDAILCriticConfig(hidden=()), "exp")  # D = w . (s, a) + b
     with torch.no_grad():
-        critic.weight.copy_(torch.tensor([[0.6, 0.8]]))
+        critic.net[0].weight.copy_(torch.tensor([[0.6, 0.8]]))
     expert, agent = torch.randn(64, 2) + 1.0, torch.randn(64, 2)
-    loss, info = wdail_critic_loss(critic, expert, agent, 10.0)
+    loss, info = critic_loss(critic, expert, agent, 10.0, penalty="plain")
     assert abs(info["critic/gradient_penalty"]) < 1e-10
     with torch.no_grad():
         expected = -(torch.tanh(critic(expert)).mean() - torch.tanh(critic(agent)).mean())
@@ -64,9 +63,10 @@ def test_wdail_gradient_penalty_vanishes_for_a_unit_lipschitz_linear_critic():
 
 def test_wdail_reward_forms():
     d = torch.tensor([-2.0, 0.0, 3.0])
-    torch.testing.assert_close(wdail_reward(d, "exp"), d.exp())
-    torch.testing.assert_close(wdail_reward(d, "identity"), d)
-    torch.testing.assert_close(wdail_reward(d, "softplus"), -torch.log(1 - torch.sigmoid(d)))
+    torch.testing.assert_close(RewardTransform("high", "exp")(d), d.exp())
+    torch.testing.assert_close(RewardTransform("high", "identity")(d), d)
+    softplus = RewardTransform("high", "softplus")(d)
+    torch.testing.assert_close(softplus, -torch.log(1 - torch.sigmoid(d)))
 
 
 def test_wdail_rollout_holds_the_updated_critics_rewards(tmp_path, hopper_expert):

@@ -140,6 +140,7 @@ class StackedCritics:
 
     def __init__(self, critics: Sequence[Critic]) -> None:
         self.input_form = critics[0].input_form
+        self.reward_transform = critics[0].reward_transform
         per_critic = [linear_layers(c.net) for c in critics]
         self.layers = [
             (
@@ -151,8 +152,10 @@ class StackedCritics:
 
     @staticmethod
     def can_stack(critics: Sequence[Critic]) -> bool:
-        """The critics share an input form and their layers' shapes."""
-        shapes = [(c.input_form, [p.shape for p in c.parameters()]) for c in critics]
+        """The critics share an input form, a reward transform and their layers' shapes."""
+        shapes = [
+            (c.input_form, c.reward_transform, [p.shape for p in c.parameters()]) for c in critics
+        ]
         return all(shape == shapes[0] for shape in shapes)
 
     def pair_input(self, phi_s: Tensor, phi_next: Tensor) -> Tensor:

@@ -1,14 +1,23 @@
-"""The Wasserstein critic f of LWAIL: its loss, gradient penalty and the pseudo-reward.
+"""The Wasserstein critic of LWAIL, LWAIL+PPO and WDAIL: one class, its loss, gradient penalty
+and reward.
 
-f is the Kantorovich-Rubinstein dual potential over embedded state pairs (phi(s), phi(s')).
-Training pushes f low on expert pairs and high on the agent's, so the reward is sigmoid(-f).
+f is the Kantorovich-Rubinstein dual potential over pairs: embedded state pairs
+(phi(s), phi(s')) for LWAIL, (s, a) or (s, s') for WDAIL. What differs between the methods is
+set by the constructor, as `imitation`'s BasicRewardNet sets its inputs: the pair's form
+(`InputForm`), the hidden activation, and `RewardTransform`, which says which way training
+pushes f on the expert (LWAIL: low, WDAIL: high) and what reward the learner gets from f
+(LWAIL: sigmoid(-f); WDAIL: exp(D) by default).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from typing import TYPE_CHECKING, Literal, get_args
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from lwail.rl.nets import mlp
@@ -16,38 +25,110 @@ from lwail.rl.nets import mlp
 if TYPE_CHECKING:
     from lwail.fast.stacked import StackedCritics
 
-InputForm = Literal["concat", "difference"]
+StatePairForm = Literal["concat", "difference"]
+"""LWAIL's critic inputs from (phi(s), phi(s')): 'concat' the paper's, 'difference'
+(phi(s), phi(s') - phi(s)) the release's main runs' (`CriticConfig.input_form`)."""
+InputForm = Literal[StatePairForm, "state-action"]
+"""What the critic sees of a transition: a state pair as above, or (s, a), WDAIL's own."""
+ExpertSide = Literal["low", "high"]
+"""Where training pushes f on the expert's pairs: 'low' LWAIL's f, 'high' WDAIL's D."""
+RewardForm = Literal["exp", "sigmoid", "identity", "softplus"]
+REWARD_FORMS: dict[str, Callable[[Tensor], Tensor]] = {
+    "exp": torch.exp,
+    "sigmoid": torch.sigmoid,
+    "identity": lambda score: score,
+    "softplus": F.softplus,  # -log(1 - sigmoid(score)), GAIL's form
+}
+"""The learner's reward from a critic's expert score (`RewardTransform.expert_score`)."""
+PenaltyPath = Literal["first-layer", "plain"]
+"""How `critic_loss` takes the gradient penalty: 'plain' by autograd through the whole input
+(`gradient_penalty`, the definition), 'first-layer' its fast path
+(`gradient_penalty_after_first_layer`)."""
+
+
+@dataclass(frozen=True)
+class RewardTransform:
+    """Which way a critic's values f point, and the reward the learner gets from them.
+
+    Training pushes the expert's f to `expert_side` (`critic_loss`); the expert score is -f where
+    that side is low and f where it is high, so that it is higher for the expert either way,
+    and the reward is `form` of it. LWAIL: ('low', 'sigmoid'), r = sigmoid(-f) in (0, 1).
+    WDAIL: ('high', its `reward_form`), r = exp(D) by default.
+    """
+
+    expert_side: ExpertSide = "low"
+    form: RewardForm = "sigmoid"
+
+    def __post_init__(self) -> None:
+        if self.expert_side not in get_args(ExpertSide):
+            raise ValueError(f"expert_side must be 'low' or 'high', not {self.expert_side!r}")
+        if self.form not in REWARD_FORMS:
+            raise ValueError(f"form must be one of {', '.join(REWARD_FORMS)}, not {self.form!r}")
+
+    def expert_score(self, f: Tensor) -> Tensor:
+        """Critic values -> the same shape, higher for the expert (LWAIL's raw pseudo-reward)."""
+        return -f if self.expert_side == "low" else f
+
+    def __call__(self, f: Tensor) -> Tensor:
+        """Critic values -> the learner's rewards, the same shape."""
+        return REWARD_FORMS[self.form](self.expert_score(f))
+
+
+LWAIL_REWARD = RewardTransform("low", "sigmoid")
+"""LWAIL's and LWAIL+PPO's: f low on the expert, r = sigmoid(-f)."""
 
 
 class Critic(nn.Module):
-    """f(x), x built from (phi(s), phi(s')) by `pair_input`; MLP [64, 64] ReLU, scalar out.
+    """f(x), x built from a pair by `pair_input`; an MLP with scalar out. (..., B, D) -> (..., B).
 
-    `input_form="concat"` is the paper's concat(phi(s), phi(s')); `"difference"` is the release's
-    main-run form concat(phi(s), phi(s') - phi(s)).
+    LWAIL: `Critic(phi_dim)`, [64, 64] ReLU on (phi(s), phi(s')), reward sigmoid(-f).
+    WDAIL: `Critic(state_dim, (100, 100), "state-action", action_dim=act_dim,
+    activation=nn.Tanh, reward_transform=RewardTransform("high", "exp"), symbol="d")`.
+    `state_dim` is the width of what the critic sees of a state (phi(s), or the state);
+    `action_dim` is needed for 'state-action' only. `symbol`, the critic's letter in its
+    method's paper, names its logged values (critic/f_expert; WDAIL's critic/d_expert).
     """
 
     def __init__(
-        self, embed_dim: int, hidden: tuple[int, ...] = (64, 64), input_form: InputForm = "concat"
+        self,
+        state_dim: int,
+        hidden: tuple[int, ...] = (64, 64),
+        input_form: InputForm = "concat",
+        *,
+        action_dim: int | None = None,
+        activation: type[nn.Module] = nn.ReLU,
+        reward_transform: RewardTransform = LWAIL_REWARD,
+        symbol: str = "f",
     ) -> None:
         super().__init__()
-        if input_form not in ("concat", "difference"):
-            raise ValueError(f"input_form must be 'concat' or 'difference', not {input_form!r}")
+        if input_form not in get_args(InputForm):
+            forms = ", ".join(repr(form) for form in get_args(InputForm))
+            raise ValueError(f"input_form must be one of {forms}, not {input_form!r}")
+        second_dim = state_dim
+        if input_form == "state-action":
+            if action_dim is None:
+                raise ValueError("a 'state-action' critic needs action_dim")
+            second_dim = action_dim
         self.input_form = input_form
-        self.net = mlp(2 * embed_dim, hidden, 1)
+        self.reward_transform = reward_transform
+        self.symbol = symbol
+        self.net = mlp(state_dim + second_dim, hidden, 1, activation=activation)
 
-    def pair_input(self, phi_s: Tensor, phi_next: Tensor) -> Tensor:
-        """(..., B, d), (..., B, d) -> (..., B, 2d)."""
-        return pair_input(phi_s, phi_next, self.input_form)
+    def pair_input(self, state: Tensor, second: Tensor) -> Tensor:
+        """(..., B, d), (..., B, k) -> (..., B, d + k) (`pair_input`)."""
+        return pair_input(state, second, self.input_form)
 
     def forward(self, x: Tensor) -> Tensor:
-        """(B, 2d) -> (B,)."""
+        """(..., B, D) -> (..., B)."""
         return self.net(x).squeeze(-1)
 
 
-def pair_input(phi_s: Tensor, phi_next: Tensor, input_form: InputForm) -> Tensor:
-    """The critic's input from embedded pairs: (..., B, d), (..., B, d) -> (..., B, 2d)."""
-    second = phi_next - phi_s if input_form == "difference" else phi_next
-    return torch.cat([phi_s, second], dim=-1)
+def pair_input(state: Tensor, second: Tensor, input_form: InputForm) -> Tensor:
+    """The critic's input from a pair: (..., B, d) states and (..., B, k) their next states, or
+    their actions for 'state-action', -> (..., B, d + k); 'difference' takes s' - s."""
+    if input_form == "difference":
+        second = second - state
+    return torch.cat([state, second], dim=-1)
 
 
 def gradient_penalty(
@@ -67,26 +148,40 @@ def gradient_penalty(
     return coef * ((grad.norm(2, dim=-1) - 1.0) ** 2).mean()
 
 
+def split_first_layer(net: nn.Sequential) -> tuple[nn.Linear, nn.Sequential]:
+    """`net`'s first layer and the rest of it. Refused unless the first is an `nn.Linear`: the
+    penalty after the first layer holds for an affine first layer only."""
+    first = net[0]
+    if not isinstance(first, nn.Linear):
+        raise TypeError(
+            "the gradient penalty after the first layer needs a net whose first module is an "
+            f"nn.Linear, not {type(first).__name__}; take `gradient_penalty` on its inputs"
+        )
+    return first, net[1:]
+
+
 def gradient_penalty_after_first_layer(
-    weight: Tensor,
-    rest: nn.Module,
+    net: nn.Sequential,
     h_expert: Tensor,
     h_agent: Tensor,
     coef: float,
     generator: torch.Generator | None = None,
 ) -> Tensor:
-    """`gradient_penalty` of f(x) = rest(W x + b), from the first layer's outputs h = W x + b.
+    """`gradient_penalty` of f(x) = rest(W x + b), the net `net`, from its first layer's
+    outputs h = W x + b of the (B, D) inputs: `h_expert`, `h_agent` (B, width).
 
     The layer is affine, so x_hat's outputs are u h_E + (1 - u) h_A, and
     ||grad_x f|| = ||W^T g|| = sqrt(g^T (W W^T) g), g = grad_h rest. Nothing as wide as the
     input (2 x 256 for ICVF's phi) is formed, only the layer's width (64): the critic's step
     is several times faster, and the penalty and its gradients are the plain one's to float
-    rounding (tests). Draws u as `gradient_penalty` does.
+    rounding (tests). Draws u as `gradient_penalty` does. A net whose first module is not an
+    `nn.Linear` is refused (`split_first_layer`).
     """
+    first, rest = split_first_layer(net)
     u = torch.rand(h_expert.shape[0], 1, generator=generator, device=h_expert.device)
     h_hat = u * h_expert + (1.0 - u) * h_agent
     (grad_h,) = torch.autograd.grad(rest(h_hat).sum(), h_hat, create_graph=True)
-    squared_norm = (grad_h * (grad_h @ (weight @ weight.T))).sum(-1)
+    squared_norm = (grad_h * (grad_h @ (first.weight @ first.weight.T))).sum(-1)
     # a zero gradient (every unit off) gets the zero derivative that `norm` gives it
     norm = squared_norm.clamp_min(1e-30).sqrt()
     return coef * ((norm - 1.0) ** 2).mean()
@@ -98,32 +193,45 @@ def critic_loss(
     x_agent: Tensor,
     gp_coef: float,
     generator: torch.Generator | None = None,
+    penalty: PenaltyPath = "first-layer",
 ) -> tuple[Tensor, dict[str, Tensor]]:
-    """mean(tanh f(expert)) - mean(tanh f(agent)) + GP: minimizing it lowers f on the expert.
-    The penalty is taken after the first layer (`gradient_penalty_after_first_layer`).
-    Returns the loss and its parts as 0-d tensors, left on the device."""
-    first, rest = critic.net[0], critic.net[1:]
-    h_expert, h_agent = first(x_expert), first(x_agent)
-    f_expert, f_agent = rest(h_expert).squeeze(-1), rest(h_agent).squeeze(-1)
+    """W + GP where training pushes the expert's f low (LWAIL), -W + GP where high (WDAIL),
+    W = mean(tanh f(expert)) - mean(tanh f(agent)); `x_expert`, `x_agent`: (B, D) inputs.
+
+    `penalty` (`PenaltyPath`): 'first-layer', the default and LWAIL's, is several times faster
+    on wide inputs; WDAIL takes 'plain', as its runs were made (the two differ in the last bits).
+    Returns the loss and its parts as 0-d tensors, left on the device, the critic's values
+    keyed by its `symbol`."""
+    take_penalty: Callable[[float, torch.Generator | None], Tensor]
+    if penalty == "first-layer":
+        first, rest = split_first_layer(critic.net)
+        h_expert, h_agent = first(x_expert), first(x_agent)
+        f_expert, f_agent = rest(h_expert).squeeze(-1), rest(h_agent).squeeze(-1)
+        take_penalty = partial(gradient_penalty_after_first_layer, critic.net, h_expert, h_agent)
+    elif penalty == "plain":
+        f_expert, f_agent = critic(x_expert), critic(x_agent)
+        take_penalty = partial(gradient_penalty, critic, x_expert, x_agent)
+    else:
+        raise ValueError(f"penalty must be 'first-layer' or 'plain', not {penalty!r}")
     wasserstein = torch.tanh(f_expert).mean() - torch.tanh(f_agent).mean()
-    penalty = gradient_penalty_after_first_layer(
-        first.weight, rest, h_expert, h_agent, gp_coef, generator
-    )
-    loss = wasserstein + penalty
+    gp = take_penalty(gp_coef, generator)
+    low = critic.reward_transform.expert_side == "low"
+    loss = (wasserstein if low else -wasserstein) + gp
     stats = {
         "critic/loss": loss,
         "critic/wasserstein": wasserstein,
-        "critic/gradient_penalty": penalty,
-        "critic/f_expert": f_expert.mean(),
-        "critic/f_agent": f_agent.mean(),
+        "critic/gradient_penalty": gp,
+        f"critic/{critic.symbol}_expert": f_expert.mean(),
+        f"critic/{critic.symbol}_agent": f_agent.mean(),
     }
     return loss, {key: value.detach() for key, value in stats.items()}
 
 
-def pseudo_reward(critic: Critic | StackedCritics, phi_s: Tensor, phi_next: Tensor) -> Tensor:
-    """r = sigmoid(-f(phi(s), phi(s'))), in (0, 1): high where the pair looks like the expert's.
+def pseudo_reward(critic: Critic | StackedCritics, state: Tensor, second: Tensor) -> Tensor:
+    """The learner's reward of pairs: the critic's `reward_transform` of f(pair). LWAIL's
+    r = sigmoid(-f(phi(s), phi(s'))), in (0, 1), is high where the pair looks like the expert's.
 
-    The one definition used at collection, relabelling and evaluation. (B, d), (B, d) -> (B,);
-    with stacked critics, (K, B, d), (K, B, d) -> (K, B).
+    The one definition used at collection, relabelling and evaluation. (B, d), (B, k) -> (B,);
+    with stacked critics, (K, B, d), (K, B, k) -> (K, B).
     """
-    return torch.sigmoid(-critic(critic.pair_input(phi_s, phi_next)))
+    return critic.reward_transform(critic(critic.pair_input(state, second)))

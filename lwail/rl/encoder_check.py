@@ -178,7 +178,9 @@ def reward_probe(
         loss.backward()
         optimizer.step()
     with torch.no_grad():
-        reward = {name: float(torch.sigmoid(-critic(x)).mean()) for name, x in embedded.items()}
+        reward = {
+            name: float(critic.reward_transform(critic(x)).mean()) for name, x in embedded.items()
+        }
     return {
         "reward_expert": reward["expert"],
         "reward_uniform": reward["uniform"],

@@ -273,8 +273,8 @@ class WassersteinReward:
             x = self.critic.pair_input(embed(self.encoder, obs), embed(self.encoder, next_obs))
             f = self.critic(x)
         return {
-            "pseudo_reward": torch.sigmoid(-f).mean().item(),
-            "pseudo_reward_raw": (-f).mean().item(),
+            "pseudo_reward": self.critic.reward_transform(f).mean().item(),
+            "pseudo_reward_raw": self.critic.reward_transform.expert_score(f).mean().item(),
         }
 
 
