@@ -55,11 +55,12 @@ from baselines.common import (
 )
 from lwail.algorithm import wasserstein_reward
 from lwail.bounds import POSITIVE, FieldBounds, ScaleBudgets
-from lwail.config import CriticConfig, EncoderConfig, RunConfig
+from lwail.config import EncoderConfig, RunConfig
 from lwail.errors import UserError
 from lwail.methods import Method
 from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.critic import CriticConfig
 from lwail.rl.rewards import WassersteinReward
 from lwail.runs import Run, check_finite
 from lwail.tasks import get_task

@@ -32,7 +32,7 @@ from lwail.errors import UserError, choose
 from lwail.memory import check_run
 from lwail.parsing import DEVICE, MAX_SEED
 from lwail.rl.contrastive import CURLConfig, PWDICEConfig
-from lwail.rl.critic import InputForm
+from lwail.rl.critic import CriticConfig
 from lwail.rl.icvf import ICVFConfig
 from lwail.rl.td3 import TD3Config
 
@@ -86,32 +86,6 @@ class RunConfig:
     }
     """The range of each numeric field of this class; a subclass or nested config lists its own
     fields' (`check_bounds`)."""
-
-
-@dataclass(frozen=True)
-class CriticConfig:
-    """The Wasserstein critic f and its schedule (Table 3; docs/algorithm.md, step 2)."""
-
-    hidden: tuple[int, ...] = (64, 64)
-    lr: float = 1e-3
-    gp_coef: float = 10.0
-    update_every: int = 4000
-    """Env steps between critic updates; each uses exactly the pairs gathered since the last."""
-    update_steps: int = 40
-    """Full-batch Adam steps per update (the release: 30)."""
-    pretrain_steps: int = 2500
-    """Full-batch steps on the first (random-action) transitions before RL starts."""
-    input_form: InputForm = "concat"
-    """'concat': (phi(s), phi(s')), the paper; 'difference': (phi(s), phi(s') - phi(s)), the
-    release's main runs."""
-
-    SCALE_BUDGETS: ClassVar[ScaleBudgets] = {
-        "smoke": {"update_every": 500, "pretrain_steps": 20},
-    }
-    FIELD_BOUNDS: ClassVar[FieldBounds] = {
-        **dict.fromkeys(("hidden", "lr", "update_every"), POSITIVE),
-        **dict.fromkeys(("gp_coef", "update_steps", "pretrain_steps"), NON_NEGATIVE),
-    }
 
 
 @dataclass(frozen=True)

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 import torch
 
-from lwail.config import CriticConfig
 from lwail.fast.scoring import CachedRewards, SeedRewards
 from lwail.fast.seed_buffers import SeedBuffers
 from lwail.fast.stacked import StackedTD3
+from lwail.rl.critic import CriticConfig
 from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig, Phi
 from lwail.rl.rewards import WassersteinReward
 from lwail.rl.td3 import TD3, CompileMode, TD3Config

@@ -11,10 +11,10 @@ import pytest
 import torch
 
 from lwail.algorithm import train_reference
-from lwail.config import CriticConfig
 from lwail.experiments.registry import get_method
 from lwail.methods import run_method, run_method_seeds
 from lwail.rl.buffer import ReplayBuffer
+from lwail.rl.critic import CriticConfig
 from lwail.rl.embedding import Identity
 from lwail.rl.rewards import WassersteinReward
 from lwail.rl.td3 import TD3

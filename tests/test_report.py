@@ -557,8 +557,8 @@ def maze_reward(expert: np.ndarray) -> Any:
     """A maze2d LWAIL reward on raw states with a small fresh critic, on the Medium maze."""
     import torch
 
-    from lwail.config import CriticConfig
     from lwail.envs.maze2d import layout
+    from lwail.rl.critic import CriticConfig
     from lwail.rl.embedding import Identity
     from lwail.rl.rewards import WassersteinReward
 

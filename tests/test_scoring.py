@@ -10,11 +10,10 @@ import pytest
 import torch
 from torch import Tensor
 
-from lwail.config import CriticConfig
 from lwail.fast.scoring import CachedRewards, SeedRewards
 from lwail.fast.seed_buffers import SeedBuffers
 from lwail.rl.buffer import ReplayBuffer
-from lwail.rl.critic import Critic
+from lwail.rl.critic import Critic, CriticConfig
 from lwail.rl.embedding import Identity
 from lwail.rl.icvf import Phi
 from lwail.rl.rewards import WassersteinReward

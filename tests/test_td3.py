@@ -147,9 +147,9 @@ def test_hand_written_gradients_are_autograds():
     def gradients(params: list[nn.Parameter]) -> list[torch.Tensor]:
         return [p.grad.clone() for p in params]  # type: ignore[union-attr]
 
-    hand_loss, hand_q = td3.critic_gradients(b, noise)
+    hand_loss, hand_q = HAND_GRADIENTS.critic(td3, b, noise)
     hand_critic = gradients(critic_params)
-    hand_actor_loss = td3.actor_gradients(b.obs)
+    hand_actor_loss = HAND_GRADIENTS.actor(td3, b.obs)
     hand_actor = gradients(actor_params)
     for p in [*actor_params, *critic_params]:
         p.grad = None

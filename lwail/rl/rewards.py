@@ -16,11 +16,10 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from lwail.config import CriticConfig
 from lwail.io import write_with
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.contrastive import CURLEncoder
-from lwail.rl.critic import Critic, critic_loss, pseudo_reward
+from lwail.rl.critic import Critic, CriticConfig, critic_loss, pseudo_reward
 from lwail.rl.embedding import embed
 from lwail.rl.td3 import Batch
 
@@ -273,8 +272,8 @@ class WassersteinReward:
             x = self.critic.pair_input(embed(self.encoder, obs), embed(self.encoder, next_obs))
             f = self.critic(x)
         return {
-            "pseudo_reward": torch.sigmoid(-f).mean().item(),
-            "pseudo_reward_raw": (-f).mean().item(),
+            "pseudo_reward": self.critic.reward_transform(f).mean().item(),
+            "pseudo_reward_raw": self.critic.reward_transform.expert_score(f).mean().item(),
         }
 
 

@@ -22,9 +22,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from lwail.config import CriticConfig
 from lwail.data.demonstrations import Transitions
-from lwail.rl.critic import Critic, critic_loss
+from lwail.rl.critic import Critic, CriticConfig, critic_loss
 from lwail.rl.icvf import ICVF, ICVFConfig, Phi
 from lwail.tasks import Task
 
@@ -178,7 +177,9 @@ def reward_probe(
         loss.backward()
         optimizer.step()
     with torch.no_grad():
-        reward = {name: float(torch.sigmoid(-critic(x)).mean()) for name, x in embedded.items()}
+        reward = {
+            name: float(critic.reward_transform(critic(x)).mean()) for name, x in embedded.items()
+        }
     return {
         "reward_expert": reward["expert"],
         "reward_uniform": reward["uniform"],
