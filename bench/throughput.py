@@ -244,7 +244,7 @@ def icvf_rates(steps: int, device: str = "cpu") -> dict[str, float]:
     from lwail.data.demonstrations import transitions
     from lwail.data.random import collect_random
     from lwail.rl.icvf import ICVF, GoalSampler, ICVFConfig
-    from lwail.training.icvf import train_icvf
+    from lwail.training.icvf_training import train_icvf
 
     data = transitions(collect_random(get_task("hopper"), 20_000, seed=0))
     arrays = (data.observations, data.next_observations, data.trajectory_ends)

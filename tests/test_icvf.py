@@ -20,7 +20,7 @@ from lwail.rl.icvf import (
 )
 from lwail.tasks import get_task
 from lwail.training.encoders import BUNDLED_ENCODERS
-from lwail.training.icvf import train_icvf
+from lwail.training.icvf_training import train_icvf
 
 
 def test_expectile_loss_weights_by_advantage_sign():

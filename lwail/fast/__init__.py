@@ -8,7 +8,7 @@ tested equal to, and importing nothing above it. The off-policy loop that runs t
   critic version that scored it, so a replay batch re-scores only what the critic has not seen.
 - `seed_buffers`: the K seeds' replay buffers as one tensor.
 - `stacked`: K seeds' TD3 and critics as stacked networks, one batched matmul per layer.
-- `stacked_icvf`: ICVF's ensemble as stacked networks (`lwail.training.icvf` trains it).
+- `stacked_icvf`: ICVF's ensemble as stacked networks (`lwail.training.icvf_training` trains it).
 - `backprop`: TD3's gradients written out, which the loop opts into: faster than autograd's
   update, eager and compiled (bench/README.md, "Current numbers").
 - `profiling`: the loop's stopwatch, for the benchmarks.

@@ -29,7 +29,7 @@ from lwail.rl.contrastive import CURLEncoder, load_pwdice, save_pwdice, train_pw
 from lwail.rl.embedding import Identity
 from lwail.rl.icvf import ICVFConfig, Phi, load_encoder, save_encoder
 from lwail.tasks import Task
-from lwail.training.icvf import CHECKPOINT_EVERY, train_icvf
+from lwail.training.icvf_training import CHECKPOINT_EVERY, train_icvf
 
 BUNDLED_ENCODERS = package_file("bundled", "encoders")
 
