@@ -23,16 +23,17 @@ serves V, the regularizer's Q(s, a') and the v0 term (the release draws three; t
 expectations); expert transitions carry done = 0 (the demonstrations keep no terminal flags);
 expert batches are drawn without replacement, tiled when the expert set is smaller than a batch
 (subsampled demonstrations, Table 6).
-Own loop rather than `train_off_policy`, whose learner is TD3 with TD3's exploration; the
-buffer, evaluation, run logging, progress line, NaN checks and checkpoints
-(`lwail.checkpoint`:
-a rerun of an interrupted run resumes from its last evaluation) are the shared ones.
+The run is the project's off-policy loop (`lwail.training.loop`) with IQ-Learn as its learner
+(`IQLearnLearner`) and an expert batch drawn beside the agent's (`ExpertAndAgentReplay`): the
+env stepping, buffer, evaluation, run logging, progress line, NaN checks and checkpoints
+(`lwail.checkpoint`: a rerun of an interrupted run resumes from its last evaluation) are TD3's.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
@@ -43,20 +44,20 @@ from torch import Tensor, nn
 
 from baselines.common import draw_indices
 from lwail.bounds import BUDGET, DISCOUNT, FINITE, POSITIVE, FieldBounds, ScaleBudgets
-from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import EncoderConfig, RunConfig, to_dict, with_overrides
-from lwail.data.demonstrations import demonstrations_for
+from lwail.data.demonstrations import Demonstrations, demonstrations_for
 from lwail.errors import UserError
 from lwail.methods import Method
-from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.embedding import Identity, embed
 from lwail.rl.nets import mlp
+from lwail.rl.rewards import EnvReward
 from lwail.rl.td3 import Batch
-from lwail.runs import Run, TrainingDiverged, TrainStats, check_finite
+from lwail.runs import Run
 from lwail.tasks import Task, get_task
 from lwail.training.encoders import encoder_for
-from lwail.training.evaluation import Evaluations
+from lwail.training.learner import max_action
+from lwail.training.loop import Schedule, Stats, train_single
 
 ValueLoss = Literal["v0", "value"]
 RELEASE_VALUES: dict[str, dict[str, object]] = {
@@ -334,97 +335,89 @@ def check_config(config: IQLearnConfig) -> None:
         raise UserError(f"value_loss must be 'v0' or 'value', not {config.value_loss!r}")
 
 
+class IQLearnLearner:
+    """One IQ-Learn as the off-policy loop's `Learner`: it explores with samples of pi (no
+    random warm-up, as the release) and is evaluated on pi's mode; it updates on an agent and
+    an expert batch (`ExpertAndAgentReplay`)."""
+
+    name = "IQ-Learn"
+
+    def __init__(self, agent: IQLearn) -> None:
+        self.agent, self.generators = agent, [agent.generator]
+
+    def act(self, k: int, obs: Tensor) -> Tensor:
+        with torch.no_grad():
+            return self.agent.actor.deterministic(obs)
+
+    def explore(self, obs: Tensor, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        return self.agent.act(obs).cpu().numpy()
+
+    def update(self, batch: tuple[Batch, Batch]) -> Sequence[Stats]:
+        agent, expert = batch
+        return [self.agent.update(agent, expert)]
+
+
+class ExpertAndAgentReplay:
+    """IQ-Learn's batches: `batch_size` expert transitions (drawn without replacement, tiled
+    when the expert set is smaller; done = 0, the demonstrations keep no terminal flags), then
+    as many of the agent's, uniformly from its replay."""
+
+    def __init__(self, buffer: ReplayBuffer, demos: Demonstrations) -> None:
+        self.buffer, self.expert_count = buffer, demos.num_pairs
+        self.expert_obs, self.expert_actions, self.expert_next_obs = (
+            torch.as_tensor(x, dtype=torch.float32, device=buffer.device)
+            for x in (demos.observations, demos.actions, demos.next_observations)
+        )
+
+    def draw(
+        self, batch_size: int, generators: Sequence[torch.Generator]
+    ) -> tuple[tuple[Batch, Batch], list[Stats]]:
+        """((agent, expert), no stats: IQ-Learn trains on no reward)."""
+        i = draw_indices(self.expert_count, batch_size, generators[0])
+        done = torch.zeros(batch_size, device=self.buffer.device)
+        expert = Batch(
+            self.expert_obs[i], self.expert_actions[i], done, self.expert_next_obs[i], done
+        )
+        return (self.buffer.sample(batch_size, generators[0]), expert), [{}]
+
+
+def iqlearn_schedule(config: IQLearnConfig) -> Schedule:
+    """No random warm-up; updates once more transitions than `learning_starts` are stored."""
+    return Schedule(
+        start_steps=0,
+        learning_starts=config.learning_starts + 1,
+        buffer_size=config.buffer_size,
+        batch_size=config.batch_size,
+    )
+
+
 def run_iqlearn(config: IQLearnConfig, run: Run, progress: bool, encoder: nn.Module) -> None:
-    """IQ-Learn's online loop: sample from pi, store, update once per step, evaluate."""
+    """IQ-Learn on the off-policy loop, its Q on `encoder`'s features."""
     task = get_task(config.task)
     config = resolve(config, task)
     check_config(config)
     run.record_config(to_dict(config))
     demos = demonstrations_for(config, task)
     device = torch.device(config.device)
-    generator = torch.Generator(device=device).manual_seed(config.seed)
-    env = task.make_env()
-    low, high = env.action_space.low, env.action_space.high
     agent = IQLearn(
         obs_dim=task.obs_dim,
         act_dim=task.act_dim,
-        max_action=float(high[0]),
+        max_action=max_action(task),
         encoder=encoder,
         config=config,
         device=device,
-        generator=generator,
+        generator=torch.Generator(device=device).manual_seed(config.seed),
     )
-    buffer = ReplayBuffer(
-        task.obs_dim, task.act_dim, min(config.buffer_size, config.total_steps), device
+    train_single(
+        config,
+        iqlearn_schedule(config),
+        IQLearnLearner(agent),
+        lambda buffers, _: ExpertAndAgentReplay(buffers.buffers[0], demos),
+        EnvReward(),
+        run,
+        checkpoints=agent,
+        progress=progress,
     )
-    as_tensor = lambda x: torch.as_tensor(x, dtype=torch.float32, device=device)  # noqa: E731
-    expert_obs, expert_actions, expert_next_obs = (
-        as_tensor(x) for x in (demos.observations, demos.actions, demos.next_observations)
-    )
-    expert_done = torch.zeros(config.batch_size, device=device)  # no terminal flags kept
-
-    def policy(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return agent.actor.deterministic(as_tensor(obs)).cpu().numpy()
-
-    # its line goes to the loop's bar, made once the step to start from is known
-    evaluations = Evaluations(config, task, run, progress=None)
-
-    stats_log = TrainStats(run, "IQ-Learn update")
-    if run.begin(resumable=True):  # the folder's checkpoint (`lwail.checkpoint`)
-        state = load_checkpoint(run, stats_log)
-        agent.load_state_dict(state["agent"])
-        buffer.load_state_dict(state["buffer"])
-        obs, episode_return = restore_env(env, state["env"], config.seed)
-        done = state["step"]
-        evaluations.last = (done, state["evaluation"])
-    else:
-        done = 0
-        evaluations(0, policy)
-        obs, _ = env.reset(seed=config.seed)
-        episode_return = 0.0
-    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, done=done)
-    for step in range(done + 1, config.total_steps + 1):
-        action = np.clip(agent.act(as_tensor(obs))[0].cpu().numpy(), low, high)
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        if not (np.all(np.isfinite(next_obs)) and math.isfinite(reward)):
-            raise TrainingDiverged(step, "the env returned a non-finite observation or reward")
-        buffer.add(obs, action, reward, next_obs, terminated)
-        episode_return += float(reward)
-        obs = next_obs
-        if terminated or truncated:
-            stats_log.episode(episode_return)
-            episode_return = 0.0
-            obs, _ = env.reset()
-
-        if buffer.size > config.learning_starts:
-            i = draw_indices(demos.num_pairs, config.batch_size, generator)
-            expert = Batch(
-                expert_obs[i], expert_actions[i], expert_done, expert_next_obs[i], expert_done
-            )
-            info = agent.update(buffer.sample(config.batch_size, generator), expert)
-            check_finite(info, step, "IQ-Learn update")  # floats already: checking is free
-            stats_log.add(info)
-        stats_log.step(step)
-
-        if step % config.eval_every == 0 or step == config.total_steps:
-            stats = evaluations(step, policy)
-            save_checkpoint(
-                run,
-                step,
-                stats_log,
-                {
-                    "evaluation": stats,
-                    "agent": agent.state_dict(),
-                    "buffer": buffer.state_dict(),
-                    "env": env_state(env, obs, episode_return),
-                },
-            )
-            bar.evaluated(step, stats)
-        elif step % 100 == 0:
-            bar.advance_to(step)
-    bar.close()
-    evaluations.finish()
 
 
 def train_iqlearn(config: IQLearnConfig, run: Run, progress: bool = True) -> None:

@@ -29,9 +29,10 @@ Why the project's own SAC rather than SB3's: Kaixhin's SAC is its own, so neithe
 paper's code; both are the standard one (twin Qs, learned temperature, target entropy -|A|).
 What PWIL adds to it, the expert rows of every batch, is a few explicit lines here
 (`MixedReplay.sample`, tested directly), where SB3 would need its ReplayBuffer's `sample`
-overridden, an internal tied to its timeout and normalization handling. Here the run also
-shares the project's replay buffer, evaluation, train log, NaN checks, `--device` and
-checkpoints (`lwail.checkpoint`) with every other method, and pays no SB3 per-step
+overridden, an internal tied to its timeout and normalization handling. Here the run is the
+project's off-policy loop (`lwail.training.loop`) with SAC as its learner (`SACLearner`) and
+`MixedReplay` as its replay: its env stepping, warm-up, evaluation, train log, NaN checks,
+`--device` and checkpoints (`lwail.checkpoint`) are TD3's, and it pays no SB3 per-step
 overhead, which matters for a 200k-step run on one CPU core (quick scale).
 
 `pwil-td3-states`: PWIL's reward on state atoms, on the project's TD3 loop with LWAIL's
@@ -60,6 +61,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
@@ -68,7 +70,7 @@ import numpy as np
 import torch
 
 from baselines.common import draw_indices
-from baselines.sac import SAC
+from baselines.sac import SAC, SACLearner
 from lwail.bounds import (
     BUDGET,
     DISCOUNT,
@@ -79,19 +81,17 @@ from lwail.bounds import (
     FieldBounds,
     ScaleBudgets,
 )
-from lwail.checkpoint import env_state, load_checkpoint, restore_env, save_checkpoint
 from lwail.config import OffPolicyConfig, RunConfig, to_dict
 from lwail.data.demonstrations import Demonstrations, demonstrations_for
 from lwail.errors import UserError
 from lwail.methods import Method
-from lwail.progress import Progress
 from lwail.rl.buffer import ReplayBuffer
 from lwail.rl.rewards import TRUE_REWARD, EnvReward
 from lwail.rl.td3 import Batch
-from lwail.runs import Run, TrainingDiverged, TrainStats
+from lwail.runs import Run
 from lwail.tasks import Task, get_task
-from lwail.training.evaluation import Evaluations
-from lwail.training.loop import train_off_policy
+from lwail.training.learner import max_action
+from lwail.training.loop import Schedule, Stats, train_off_policy, train_single
 
 MASS_TOLERANCE = 1e-12
 """Mass below this counts as zero (float residue of the 1/T and 1/N subtractions)."""
@@ -287,6 +287,15 @@ class MixedReplay:
     def expert_rows(self, batch_size: int) -> int:
         return round(self.expert_fraction * batch_size)
 
+    def draw(
+        self, batch_size: int, generators: Sequence[torch.Generator]
+    ) -> tuple[Batch, list[Stats]]:
+        """The loop's `Replay`: one seed's mixed batch, and the mean reward of its agent rows
+        (PWIL's rewards, what the coupling pays the agent)."""
+        batch = self.sample(batch_size, generators[0])
+        agent_rows = batch_size - self.expert_rows(batch_size)
+        return batch, [{"train/reward": batch.rewards[:agent_rows].mean()}]
+
     def sample(self, batch_size: int, generator: torch.Generator) -> Batch:
         """(batch_size, ...): the agent's rows first, then the expert's."""
         count = self.expert_rows(batch_size)
@@ -329,9 +338,19 @@ def check_config(config: PWILConfig) -> None:
         )
 
 
+def pwil_schedule(config: PWILConfig) -> Schedule:
+    """The SAC loop's warm-up, update start, buffer and batch (Kaixhin's)."""
+    return Schedule(
+        start_steps=config.start_steps,
+        learning_starts=config.learning_starts,
+        buffer_size=config.buffer_size,
+        batch_size=config.batch_size,
+    )
+
+
 def train_pwil(config: PWILConfig, run: Run, progress: bool = True) -> None:
-    """PWIL's online loop: act (at random during the warm-up, then from pi), store the step
-    with PWIL's reward, one SAC update on a mixed batch per step, evaluate."""
+    """PWIL on the off-policy loop: SAC on the env's PWIL rewards (`PWILRewardWrapper`), each
+    update on a batch with expert rows (`MixedReplay`)."""
     task = get_task(config.task)
     if config.target_entropy is None:
         config = dataclasses.replace(config, target_entropy=-float(task.act_dim))
@@ -339,16 +358,13 @@ def train_pwil(config: PWILConfig, run: Run, progress: bool = True) -> None:
     run.record_config(to_dict(config))
     demos = demonstrations_for(config, task)
     device = torch.device(config.device)
-    generator = torch.Generator(device=device).manual_seed(config.seed)
     rewarder = make_rewarder(demos, task, config)
-    env = PWILRewardWrapper(task.make_env(), rewarder, config.atoms == "state-action")
-    env.action_space.seed(config.seed)  # the warm-up's actions (checkpointed with the env)
-    low, high = env.action_space.low, env.action_space.high
+    use_actions = config.atoms == "state-action"
     assert config.target_entropy is not None
     agent = SAC(
         obs_dim=task.obs_dim,
         act_dim=task.act_dim,
-        max_action=float(high[0]),
+        max_action=max_action(task),
         hidden=config.hidden,
         actor_lr=config.actor_lr,
         critic_lr=config.critic_lr,
@@ -359,73 +375,24 @@ def train_pwil(config: PWILConfig, run: Run, progress: bool = True) -> None:
         tau=config.tau,
         log_std_bounds=config.log_std_bounds,
         device=device,
-        generator=generator,
+        generator=torch.Generator(device=device).manual_seed(config.seed),
     )
-    buffer = ReplayBuffer(
-        task.obs_dim, task.act_dim, min(config.buffer_size, config.total_steps), device
+    train_single(
+        config,
+        pwil_schedule(config),
+        SACLearner(agent),
+        lambda buffers, _: MixedReplay(
+            buffers.buffers[0],
+            demos,
+            expert_reward=config.alpha,
+            expert_fraction=config.expert_fraction,
+        ),
+        EnvReward(),
+        run,
+        checkpoints=agent,
+        progress=progress,
+        env_wrapper=lambda env: PWILRewardWrapper(env, rewarder, use_actions),
     )
-    replay = MixedReplay(
-        buffer, demos, expert_reward=config.alpha, expert_fraction=config.expert_fraction
-    )
-    agent_rows = config.batch_size - replay.expert_rows(config.batch_size)
-    as_tensor = lambda x: torch.as_tensor(x, dtype=torch.float32, device=device)  # noqa: E731
-
-    def policy(obs: np.ndarray) -> np.ndarray:
-        return agent.deterministic(as_tensor(obs)).cpu().numpy()
-
-    stats_log = TrainStats(run, "SAC update")
-    resuming = run.begin(resumable=True)
-    state = load_checkpoint(run, stats_log) if resuming else None
-    done = state["step"] if state is not None else 0
-    bar = Progress(config.total_steps, f"{task.name} s{config.seed}", progress, done=done)
-    evaluations = Evaluations(config, task, run, bar)
-    if state is not None:  # go on from the folder's checkpoint (`lwail.checkpoint`)
-        agent.load_state_dict(state["agent"])
-        buffer.load_state_dict(state["buffer"])
-        obs, episode_return = restore_env(env, state["env"], config.seed)
-        evaluations.last = (done, state["evaluation"])
-    else:
-        evaluations(0, policy)
-        obs, _ = env.reset(seed=config.seed)
-        episode_return = 0.0
-    for step in range(done + 1, config.total_steps + 1):
-        if step <= config.start_steps:
-            action = env.action_space.sample()
-        else:
-            action = np.clip(agent.act(as_tensor(obs))[0].cpu().numpy(), low, high)
-        next_obs, reward, terminated, truncated, info = env.step(action)
-        if not np.all(np.isfinite(next_obs)):
-            raise TrainingDiverged(step, "the env returned a non-finite observation")
-        buffer.add(obs, action, reward, next_obs, terminated)
-        episode_return += info[TRUE_REWARD]
-        obs = next_obs
-        if terminated or truncated:
-            stats_log.episode(episode_return)
-            episode_return = 0.0
-            obs, _ = env.reset()
-
-        if step >= config.learning_starts:
-            batch = replay.sample(config.batch_size, generator)
-            stats = agent.update(batch)
-            stats_log.add({**stats, "train/reward": batch.rewards[:agent_rows].mean()})
-        stats_log.step(step)
-
-        if step % config.eval_every == 0 or step == config.total_steps:
-            evaluation = evaluations(step, policy)
-            save_checkpoint(
-                run,
-                step,
-                stats_log,
-                {
-                    "evaluation": evaluation,
-                    "agent": agent.state_dict(),
-                    "buffer": buffer.state_dict(),
-                    "env": env_state(env, obs, episode_return),
-                },
-            )
-        elif step % 100 == 0:
-            bar.advance_to(step)
-    evaluations.finish()
 
 
 def train_pwil_td3_states(config: PWILTD3Config, run: Run, progress: bool = True) -> None:

@@ -9,21 +9,25 @@ order.
 
 The networks are IQ-Learn's (`baselines.iqlearn`): a tanh-squashed Gaussian actor whose log
 std is squashed into its bounds, and Q(s, a) MLPs, ReLU, orthogonal init. The update never
-samples a buffer or touches an env.
+samples a buffer or touches an env; `SACLearner` puts it on the off-policy loop
+(`lwail.training.loop`), which does.
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
 from baselines.iqlearn import QNetwork, SquashedGaussianActor
 from lwail.rl.td3 import Batch
+from lwail.training.loop import Stats
 
 STATE_PARTS = ("actor", "q", "q_target", "actor_optimizer", "q_optimizer", "temperature_optimizer")
 """What SAC's `state_dict` holds besides its log temperature and generator."""
@@ -135,3 +139,22 @@ class SAC:
         with torch.no_grad():
             self.log_temperature.copy_(state["log_temperature"])
         self.generator.set_state(state["generator"])
+
+
+class SACLearner:
+    """One SAC as the off-policy loop's `Learner`: it explores with samples of pi (no noise
+    added: pi's own spread explores) and is evaluated on pi's mode."""
+
+    name = "SAC"
+
+    def __init__(self, agent: SAC) -> None:
+        self.agent, self.generators = agent, [agent.generator]
+
+    def act(self, k: int, obs: Tensor) -> Tensor:
+        return self.agent.deterministic(obs)
+
+    def explore(self, obs: Tensor, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        return self.agent.act(obs).cpu().numpy()
+
+    def update(self, batch: Batch) -> Sequence[Stats]:
+        return [self.agent.update(batch)]

@@ -2,8 +2,8 @@
 resumes it as if it had never stopped.
 
 `<run>/checkpoint.pt` (`CHECKPOINT`) is rewritten atomically after every evaluation
-of the off-policy loop (`lwail.training.loop`: LWAIL and its variants, TD3, PWIL) and of IQ-Learn's
-(`baselines.iqlearn`), and deleted when the run completes (`--keep-checkpoint` keeps it). It
+of the off-policy loop (`lwail.training.loop`: LWAIL and its variants, TD3, PWIL, IQ-Learn),
+and deleted when the run completes (`--keep-checkpoint` keeps it). It
 holds tensors (numpy arrays become tensors) and plain containers only, and loads with
 `torch.load(weights_only=True)`: a checkpoint cannot run code. It carries its run's identity
 (`identity`: the format, the method, a hash of the recorded config), and its step is its last

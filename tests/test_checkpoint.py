@@ -87,8 +87,8 @@ def interrupt_after(monkeypatch: pytest.MonkeyPatch, module: object, step: int) 
         ("lwail", lwail.training.loop),  # the critic, its schedule and the cached rewards
         ("lwail-curl", lwail.training.loop),  # an encoder trained online
         ("pwil-td3-states", lwail.training.loop),  # a reward kept by an env wrapper
-        ("pwil", baselines.pwil),  # its own SAC loop, expert rows in every batch
-        ("iqlearn", baselines.iqlearn),  # its own loop
+        ("pwil", lwail.training.loop),  # SAC, expert rows in every batch
+        ("iqlearn", lwail.training.loop),  # IQ-Learn, an expert batch beside the agent's
     ],
 )
 def test_an_interrupted_run_resumes_to_an_uninterrupted_runs_files(

@@ -14,7 +14,7 @@ import torch
 from lwail.config import COMPILE_MIN_UPDATES, OffPolicyConfig
 from lwail.fast.backprop import HAND_GRADIENTS
 from lwail.rl.td3 import TD3, CompileMode
-from lwail.tasks import get_task
+from lwail.tasks import Task, get_task
 
 
 def make_agent(config: OffPolicyConfig, hand_gradients: bool = False) -> TD3:
@@ -26,19 +26,25 @@ def make_agent(config: OffPolicyConfig, hand_gradients: bool = False) -> TD3:
     device = torch.device(config.device)
     torch.manual_seed(config.seed)
     generator = torch.Generator(device=device).manual_seed(config.seed)
-    env = task.make_env()
-    max_action = float(env.action_space.high[0])
-    env.close()
     return TD3(
         obs_dim=task.obs_dim,
         act_dim=task.act_dim,
-        max_action=max_action,
+        max_action=max_action(task),
         config=config.td3,
         device=device,
         generator=generator,
         compile_mode=compile_mode(config),
         hand_gradients=HAND_GRADIENTS if hand_gradients else None,
     )
+
+
+def max_action(task: Task) -> float:
+    """The bound of the task's actions, each in [-max_action, max_action] (the policies'
+    tanh scale)."""
+    env = task.make_env()
+    bound = float(env.action_space.high[0])
+    env.close()
+    return bound
 
 
 def compile_mode(config: OffPolicyConfig) -> CompileMode | None:
